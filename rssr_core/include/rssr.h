@@ -399,8 +399,8 @@ typedef enum rssr_singularity {
     RSSR_SINGULARITY_BRANCH_GAP = 3, /* the two branches come closer than branch_gap_limit
                                         sigma_theta: first-order figures are not to be
                                         trusted (near the coaxial configuration) */
-    RSSR_SINGULARITY_AMBIGUOUS = 4   /* rssr_estimate_solve from the linear (guess-free)
-                                        start on a short arc (both joints' mean
+    RSSR_SINGULARITY_AMBIGUOUS = 4   /* an estimate from the linear (guess-free) start
+                                        (batch or moments) on a short arc (both joints' mean
                                         resultant length above 0.5): the samples barely
                                         fix a second lifted direction (its eigenvalue within
                                         1e4 of the smallest), so another pose, not the
@@ -444,8 +444,9 @@ typedef struct rssr_estimate_options {
     double gradient_tolerance;  /* default 1e-12: stop when the cosine between the residual
                                    vector and every Jacobian column is at most it */
     double condition_limit;     /* default 1e6: above it the status is RSSR_ERR_SINGULAR; the
-                                   condition is that of the Jacobian with unit columns, from
-                                   the 6x6 normal matrix (reliable up to about 1e7) */
+                                   condition is that of the Jacobian with translations in
+                                   units of l1 + l2 + l3 (rotations in rad), from the 6x6
+                                   normal matrix (reliable up to about 1e7) */
     double branch_gap_limit;    /* in units of sigma_theta, default 6 */
     int robust;                 /* 1: reject outliers (encoder glitches, stale pairs); needs the
                                    rejected array */
@@ -474,8 +475,8 @@ typedef struct rssr_uncertainty {
     double u;                   /* m/rad used for sigma_pos and k_pos */
     size_t n;                   /* samples the figures are for */
     int rank;                   /* numerical rank of the weighted Jacobian (<= 6) */
-    double condition;           /* its 2-norm condition number with unit columns (inf when
-                                   rank < 6) */
+    double condition;           /* its 2-norm condition number, translations in units of
+                                   l1 + l2 + l3 (inf when rank < 6) */
     double branch_gap;          /* rad, smallest distance between the two branches of the
                                    locus at the samples (both joint parameterisations) */
     rssr_singularity singularity; /* NONE, or why the figures are not to be trusted */
@@ -520,7 +521,10 @@ rssr_status rssr_estimate_workspace_size(size_t n, size_t *size);
  * 1 for each sample rejected as an outlier and 0 otherwise; it may be NULL unless
  * options->robust. options NULL means the defaults. The report is filled on RSSR_OK,
  * RSSR_ERR_SINGULAR, RSSR_ERR_NO_CONVERGENCE and RSSR_ERR_MIXED_BRANCHES (the status says
- * whether to trust it), and report->data is set on RSSR_ERR_INSUFFICIENT_DATA. */
+ * whether to trust it), and report->data is set on RSSR_ERR_INSUFFICIENT_DATA. A fit whose
+ * algebraic cost lies far above the bound of the lifted linear form (a wrong basin: a commanded
+ * pose far off, a start on the wrong completion) gets a second opinion from the guess-free
+ * start, and the lower cost of the method wins; iterations counts both. */
 rssr_status rssr_estimate_solve(const rssr_geometry *geometry, size_t n, const double theta1[],
                                 const double theta2[], const rssr_estimate_options *options,
                                 double workspace[], size_t workspace_size, uint8_t rejected[],
@@ -558,7 +562,9 @@ rssr_status rssr_moments_merge(const rssr_moments *other, rssr_moments *moments)
  * samples), TAUBIN, LINEAR; SAMPSON is not a moment objective and gives
  * RSSR_ERR_INVALID_ARGUMENT. No rejection (options->robust is ignored). The uncertainty is
  * first order for the ALGEBRAIC and TAUBIN objectives with |grad_theta f| replaced by its RMS
- * (rank, condition and covariance; branch_gap is not available from moments and is NAN). */
+ * (rank, condition and covariance; branch_gap is not available from moments and is NAN).
+ * Like rssr_estimate_solve, a fit far above the lifted bound (a wrong basin) is checked
+ * against the guess-free start and the lower cost wins. */
 rssr_status rssr_moments_estimate(const rssr_moments *moments,
                                   const rssr_estimate_options *options,
                                   rssr_estimate_report *report);

@@ -337,7 +337,8 @@ static rssr_status finish_report(const rssr_geometry *g, const rssr_estimate_opt
         used > 6.0 ? sqrt(normal->sum_angle2 / (used - 6.0)) : report->residual_rms_angle;
     const double sigma =
         options->sigma_theta > 0.0 ? options->sigma_theta : report->sigma_theta_residual;
-    rssr_uncertainty_from_normal(normal, covariance_method, sigma, options, &report->uncertainty);
+    rssr_uncertainty_from_normal(normal, covariance_method, sigma, characteristic_length(g),
+                                 options, &report->uncertainty);
     return RSSR_OK;
 }
 
@@ -359,6 +360,93 @@ rssr_status rssr_estimate_workspace_size(size_t n, size_t *size) {
     if (n > SIZE_MAX / 4) return RSSR_ERR_INVALID_ARGUMENT;
     *size = 4 * n;
     return RSSR_OK;
+}
+
+/* The stages of a fit: the moment objective (lifted, NULL when not used) brings a start to
+ * its minimum at O(1) cost per iteration; the raw samples (raw, when the method is not TAUBIN)
+ * then give the method's own minimum. */
+typedef struct rssr_fit_stages {
+    const rssr_estimate_options *options;
+    double length;
+    const rssr_moment_objective *lifted;
+    rssr_raw_objective *raw;
+} rssr_fit_stages;
+
+static rssr_status fit_stages(const rssr_fit_stages *stages, rssr_transform *pose,
+                              rssr_normal *normal, rssr_iteration *iteration) {
+    const rssr_estimate_options *options = stages->options;
+    rssr_status fit = RSSR_OK;
+    iteration->iterations = 0;
+    if (stages->lifted) {
+        const rssr_geometry *g = &stages->lifted->geometry;
+        fit = rssr_least_squares(rssr_moment_evaluate, stages->lifted, options, stages->length,
+                                 exact_cost(g, stages->lifted->method, stages->lifted->count),
+                                 pose, normal, iteration);
+        if (options->method == RSSR_METHOD_TAUBIN || !stages->raw) return fit;
+    }
+    if (fit != RSSR_OK && fit != RSSR_ERR_NO_CONVERGENCE) return fit;
+    const int moment_iterations = iteration->iterations;
+    rssr_raw_objective *raw = stages->raw;
+    raw->method = options->method;
+    fit = rssr_least_squares(rssr_raw_evaluate, raw, options, stages->length,
+                             exact_cost(raw->geometry, raw->method, (double)raw->n), pose, normal,
+                             iteration);
+    iteration->iterations += moment_iterations;
+    return fit;
+}
+
+/* Above this ratio to the lifted bound (rssr_lifted_bound_ratio) a fit gets a second opinion;
+ * the global minimum stays below it but for a few dozen samples (then the check costs O(1)). */
+#define SECOND_OPINION_RATIO 10.0
+
+/* The defence against a wrong basin (a commanded pose far off, or a start that missed the
+ * right completion): when the fit lies far above the lifted bound, the guess-free start (the
+ * whole span of the three smallest eigenvectors searched when the fit began there) is fitted
+ * too, and the lower cost of the method wins; its O(n) stage runs only when the second start
+ * already fits the moments better. */
+static rssr_status second_opinion(const rssr_fit_stages *stages, const double sums[25],
+                                  int guess_free, rssr_status fit, rssr_transform *pose,
+                                  rssr_normal *normal, rssr_iteration *iteration) {
+    const rssr_moment_objective *lifted = stages->lifted;
+    const rssr_geometry *g = &lifted->geometry;
+    const double ratio = rssr_lifted_bound_ratio(g, sums, lifted->moment, pose);
+    rssr_normal at_pose;
+    rssr_moment_objective algebraic = *lifted;
+    algebraic.method = RSSR_METHOD_ALGEBRAIC;
+    if (!(ratio > SECOND_OPINION_RATIO) ||
+        rssr_moment_evaluate(&algebraic, pose, &at_pose) != RSSR_OK ||
+        at_pose.cost <= exact_cost(g, RSSR_METHOD_ALGEBRAIC, lifted->count))
+        return fit;
+    rssr_transform other;
+    rssr_data_problem problem;
+    if (rssr_linear_start(g, sums, guess_free ? 3 : 1, &other, &problem) != RSSR_OK) return fit;
+    choose_candidate(g, stages->options, &other);
+    rssr_normal other_normal;
+    rssr_iteration other_iteration;
+    rssr_status other_fit = rssr_least_squares(rssr_moment_evaluate, lifted, stages->options,
+                                               stages->length,
+                                               exact_cost(g, lifted->method, lifted->count),
+                                               &other, &other_normal, &other_iteration);
+    rssr_normal other_algebraic;
+    if ((other_fit != RSSR_OK && other_fit != RSSR_ERR_NO_CONVERGENCE) ||
+        rssr_moment_evaluate(&algebraic, &other, &other_algebraic) != RSSR_OK ||
+        !(other_algebraic.cost < at_pose.cost))
+        return fit;
+    if (stages->raw && stages->options->method != RSSR_METHOD_TAUBIN) {
+        const int moment_iterations = other_iteration.iterations;
+        other_fit = rssr_least_squares(
+            rssr_raw_evaluate, stages->raw, stages->options, stages->length,
+            exact_cost(g, stages->raw->method, (double)stages->raw->n), &other, &other_normal,
+            &other_iteration);
+        other_iteration.iterations += moment_iterations;
+        if (other_fit != RSSR_OK && other_fit != RSSR_ERR_NO_CONVERGENCE) return fit;
+    }
+    iteration->iterations += other_iteration.iterations;
+    if (!(other_normal.cost < normal->cost)) return fit;
+    iteration->stop = other_iteration.stop;
+    *pose = other;
+    *normal = other_normal;
+    return other_fit;
 }
 
 rssr_status rssr_estimate_solve(const rssr_geometry *geometry, size_t n, const double theta1[],
@@ -411,7 +499,7 @@ rssr_status rssr_estimate_solve(const rssr_geometry *geometry, size_t n, const d
     const int guess_free =
         options->start == RSSR_START_LINEAR || options->method == RSSR_METHOD_LINEAR;
     if (guess_free) {
-        status = rssr_linear_start(geometry, sums, &pose, &report->data);
+        status = rssr_linear_start(geometry, sums, 1, &pose, &report->data);
         if (status != RSSR_OK) return status;
         choose_candidate(geometry, options, &pose);
     }
@@ -420,28 +508,11 @@ rssr_status rssr_estimate_solve(const rssr_geometry *geometry, size_t n, const d
     rssr_normal normal;
     rssr_raw_objective raw = {geometry, n, theta1, theta2, NULL, RSSR_METHOD_SAMPSON, trig};
     rssr_status fit = RSSR_OK;
-    if (options->method == RSSR_METHOD_LINEAR) {
-        iteration.stop = RSSR_STOP_LINEAR;
-    } else if (options->method == RSSR_METHOD_TAUBIN) {
-        fit = rssr_least_squares(rssr_moment_evaluate, &lifted, options, length,
-                                 exact_cost(geometry, RSSR_METHOD_TAUBIN, moments.count), &pose,
-                                 &normal, &iteration);
-    } else {
-        int moment_iterations = 0;
-        if (needs_moments) {
-            /* The algebraic objective of the raw samples, at O(1) cost per iteration: it
-             * brings the linear start to the algebraic minimum before the O(n) passes. */
-            fit = rssr_least_squares(rssr_moment_evaluate, &lifted, options, length,
-                                     exact_cost(geometry, RSSR_METHOD_ALGEBRAIC, moments.count),
-                                     &pose, &normal, &iteration);
-            moment_iterations = iteration.iterations;
-        }
-        raw.method = options->method;
-        if (fit == RSSR_OK || fit == RSSR_ERR_NO_CONVERGENCE)
-            fit = rssr_least_squares(rssr_raw_evaluate, &raw, options, length,
-                                     exact_cost(geometry, raw.method, (double)n), &pose, &normal,
-                                     &iteration);
-        iteration.iterations += moment_iterations;
+    if (options->method != RSSR_METHOD_LINEAR) {
+        const rssr_fit_stages stages = {options, length, needs_moments ? &lifted : NULL, &raw};
+        fit = fit_stages(&stages, &pose, &normal, &iteration);
+        if ((fit == RSSR_OK || fit == RSSR_ERR_NO_CONVERGENCE) && needs_moments)
+            fit = second_opinion(&stages, sums, guess_free, fit, &pose, &normal, &iteration);
     }
     if (fit != RSSR_OK && fit != RSSR_ERR_NO_CONVERGENCE) return fit;
 
@@ -553,8 +624,10 @@ rssr_status rssr_moments_estimate(const rssr_moments *moments,
                                                           : RSSR_METHOD_ALGEBRAIC;
     rssr_lifted_moments(geometry, sums, lifted.moment, lifted.gradient);
     rssr_transform pose = options->guess;
-    if (options->start == RSSR_START_LINEAR || options->method == RSSR_METHOD_LINEAR) {
-        status = rssr_linear_start(geometry, sums, &pose, &report->data);
+    const int guess_free =
+        options->start == RSSR_START_LINEAR || options->method == RSSR_METHOD_LINEAR;
+    if (guess_free) {
+        status = rssr_linear_start(geometry, sums, 1, &pose, &report->data);
         if (status != RSSR_OK) return status;
         choose_candidate(geometry, options, &pose);
     }
@@ -562,10 +635,10 @@ rssr_status rssr_moments_estimate(const rssr_moments *moments,
     rssr_normal normal;
     rssr_status fit = RSSR_OK;
     if (options->method != RSSR_METHOD_LINEAR) {
-        fit = rssr_least_squares(rssr_moment_evaluate, &lifted, options,
-                                 characteristic_length(geometry),
-                                 exact_cost(geometry, lifted.method, moments->count), &pose,
-                                 &normal, &iteration);
+        const rssr_fit_stages stages = {options, characteristic_length(geometry), &lifted, NULL};
+        fit = fit_stages(&stages, &pose, &normal, &iteration);
+        if (fit == RSSR_OK || fit == RSSR_ERR_NO_CONVERGENCE)
+            fit = second_opinion(&stages, sums, guess_free, fit, &pose, &normal, &iteration);
         if (fit != RSSR_OK && fit != RSSR_ERR_NO_CONVERGENCE) return fit;
     }
     rssr_transform mirror;
@@ -582,6 +655,9 @@ rssr_status rssr_moments_estimate(const rssr_moments *moments,
     status = finish_report(geometry, options, &pose, &normal, lifted.method, report);
     report->n_effective = moments->count; /* the moments keep no sample order */
     if (status != RSSR_OK) return status;
+    if (guess_free && report->uncertainty.singularity == RSSR_SINGULARITY_NONE &&
+        rssr_linear_ambiguous(sums))
+        report->uncertainty.singularity = RSSR_SINGULARITY_AMBIGUOUS;
     if (fit == RSSR_ERR_NO_CONVERGENCE) return fit;
     return report->uncertainty.singularity != RSSR_SINGULARITY_NONE ? RSSR_ERR_SINGULAR : RSSR_OK;
 }

@@ -113,10 +113,19 @@ void rssr_mirror_pose(const rssr_geometry *g, const rssr_transform *pose, rssr_t
 double rssr_mirror_side(const rssr_geometry *g, const rssr_transform *pose);
 
 /* The guess-free start: the smallest eigenvector of the moment matrix, completed to the best
- * pose and its mirror. RSSR_ERR_INSUFFICIENT_DATA (problem set) when the data leave more than
+ * pose and its mirror; with min_span > 1 (at most 3) the span of that many smallest
+ * eigenvectors is searched even when the data single one out (the second opinion of
+ * rssr_global_retry). RSSR_ERR_INSUFFICIENT_DATA (problem set) when the data leave more than
  * one lifted direction undetermined. */
-rssr_status rssr_linear_start(const rssr_geometry *g, const double harmonics[25],
+rssr_status rssr_linear_start(const rssr_geometry *g, const double harmonics[25], int min_span,
                               rssr_transform *pose, rssr_data_problem *problem);
+
+/* How far the algebraic cost of a pose lies above the lifted bound lambda_1 |scale u|^2 (the
+ * best any point of the 9-dimensional lifted space can do): about 1 at the global minimum
+ * (up to 10 seen with 8000-step encoders, more with a few dozen samples), orders of magnitude
+ * more in a wrong basin. */
+double rssr_lifted_bound_ratio(const rssr_geometry *g, const double harmonics[25],
+                               const double moment[81], const rssr_transform *pose);
 
 /* 1 when a second lifted direction fits the samples almost as well as the best (a short arc):
  * another pose, not the mirror, may then fit them within noise, and a guess-free estimate is
@@ -137,9 +146,11 @@ rssr_status rssr_moment_evaluate(const void *context, const rssr_transform *pose
 
 /* The uncertainty figures (covariance, sigmas, k, rank, condition, singularity) from an
  * evaluation at the estimate: the sandwich info^+ meat info^+ for ALGEBRAIC, info^+ else,
- * times sigma_theta^2. */
+ * times sigma_theta^2. length (m, the geometry's l1 + l2 + l3) measures translations against
+ * rotations for the rank and the condition. */
 void rssr_uncertainty_from_normal(const rssr_normal *normal, rssr_method method,
-                                  double sigma_theta, const rssr_estimate_options *options,
+                                  double sigma_theta, double length,
+                                  const rssr_estimate_options *options,
                                   rssr_uncertainty *uncertainty);
 
 /* The effective number of independent samples under quantization (rssr_estimate_report

@@ -211,13 +211,15 @@ static double complete_direction(const rssr_geometry *g, const double moment[81]
         const double e2 = u[2] - u[7] * rotation[1] - u[8] * rotation[4];
         const double weight = rotation[6] * rotation[6] + rotation[7] * rotation[7];
         const double radicand = u[0] - base - u[7] * u[7] - u[8] * u[8];
+        /* On the mirror plane (wz = 0) the radicand is zero and rounding can take it below:
+         * its root is then 0, not "no candidate" (which lost the true pose of a double rocker
+         * whose joint-2 axis lies in the plane, leaving only a wrong basin). */
         double candidates[3];
         int count = 0;
         if (weight > 1e-12) candidates[count++] = (rotation[6] * e1 + rotation[7] * e2) / weight;
-        if (radicand >= 0.0) {
-            candidates[count++] = sqrt(radicand);
-            candidates[count++] = -sqrt(radicand);
-        }
+        const double root = sqrt(fmax(0.0, radicand));
+        candidates[count++] = root;
+        candidates[count++] = -root;
         for (int k = 0; k < count; ++k) {
             const double w[3] = {u[7], u[8], candidates[k]};
             rssr_transform trial;
@@ -294,7 +296,20 @@ int rssr_linear_ambiguous(const double harmonics[25]) {
     return values[1] <= AMBIGUOUS_RATIO * fmax(values[0], 1e-15 * values[8]);
 }
 
-rssr_status rssr_linear_start(const rssr_geometry *g, const double harmonics[25],
+double rssr_lifted_bound_ratio(const rssr_geometry *g, const double harmonics[25],
+                               const double moment[81], const rssr_transform *pose) {
+    double unit_moment[81], values[9], vectors[81], scale[9], lifted[9];
+    unit_moments(harmonics, unit_moment, NULL);
+    rssr_sym_eigen(9, unit_moment, values, vectors);
+    rssr_lifted_scale(g, scale);
+    rssr_lifted_params(g, pose, lifted, NULL);
+    double norm = 0.0;
+    for (int i = 0; i < 9; ++i) norm += scale[i] * lifted[i] * scale[i] * lifted[i];
+    const double bound = fmax(values[0], 1e-15 * values[8]) * norm;
+    return bound > 0.0 ? quadratic_form(moment, lifted) / bound : INFINITY;
+}
+
+rssr_status rssr_linear_start(const rssr_geometry *g, const double harmonics[25], int min_span,
                               rssr_transform *pose, rssr_data_problem *problem) {
     /* The eigenproblem of the unit-magnitude regressors is well scaled for any geometry:
      * phi . u = (phi / scale) . (scale u). */
@@ -308,7 +323,7 @@ rssr_status rssr_linear_start(const rssr_geometry *g, const double harmonics[25]
     rssr_lifted_scale(g, scale);
     rssr_lifted_moments(g, harmonics, moment, NULL);
     const double floor_value = fmax(values[0], 1e-15 * values[8]);
-    int span = 1;
+    int span = min_span < 1 ? 1 : min_span > 3 ? 3 : min_span;
     while (span < 3 && values[span] <= AMBIGUITY_RATIO * floor_value) ++span;
     double direction[9];
     for (int i = 0; i < 9; ++i) direction[i] = vectors[9 * i] / scale[i];

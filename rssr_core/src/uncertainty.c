@@ -11,20 +11,20 @@
 #define RANK_TOLERANCE 1e-14
 
 void rssr_uncertainty_from_normal(const rssr_normal *normal, rssr_method method,
-                                  double sigma_theta, const rssr_estimate_options *options,
+                                  double sigma_theta, double length,
+                                  const rssr_estimate_options *options,
                                   rssr_uncertainty *u) {
     memset(u, 0, sizeof *u);
     u->method = method;
     u->sigma_theta = sigma_theta;
     u->u = options->u;
     u->n = normal->used;
-    /* Rank and condition of the weighted Jacobian with unit columns, and the pseudo-inverse of
-     * the normal matrix through the same scaling (it keeps the truncation unit-free). */
+    /* Rank and condition of the weighted Jacobian with translations in units of the linkage's
+     * length, and the pseudo-inverse of the normal matrix through the same scaling (it keeps
+     * the truncation unit-free). Not unit columns: they would scale up a column the samples
+     * barely see (dz on the mirror plane, 1e-13 of the others) and hide the singularity. */
     double scale[6], unit[36], values[6], vectors[36];
-    for (int i = 0; i < 6; ++i) {
-        const double d = normal->info[7 * i];
-        scale[i] = d > 0.0 ? 1.0 / sqrt(d) : 0.0;
-    }
+    for (int i = 0; i < 6; ++i) scale[i] = i < 3 ? length : 1.0;
     for (int i = 0; i < 6; ++i)
         for (int j = 0; j < 6; ++j) unit[6 * i + j] = scale[i] * normal->info[6 * i + j] * scale[j];
     rssr_sym_eigen(6, unit, values, vectors);
@@ -113,7 +113,8 @@ rssr_status rssr_uncertainty_eval(const rssr_geometry *geometry, const rssr_tran
     rssr_normal normal;
     status = rssr_raw_evaluate(&raw, pose, &normal);
     if (status != RSSR_OK) return status;
-    rssr_uncertainty_from_normal(&normal, method, sigma_theta, options, uncertainty);
+    rssr_uncertainty_from_normal(&normal, method, sigma_theta,
+                                 geometry->l1 + geometry->l2 + geometry->l3, options, uncertainty);
     return uncertainty->singularity != RSSR_SINGULARITY_NONE ? RSSR_ERR_SINGULAR : RSSR_OK;
 }
 
@@ -207,7 +208,8 @@ rssr_status rssr_uncertainty_predict(const rssr_geometry *geometry, const rssr_t
         }
     }
     if (total.used < 9) return RSSR_ERR_INSUFFICIENT_DATA;
-    rssr_uncertainty_from_normal(&total, method, sigma_theta, options, uncertainty);
+    rssr_uncertainty_from_normal(&total, method, sigma_theta,
+                                 geometry->l1 + geometry->l2 + geometry->l3, options, uncertainty);
     return uncertainty->singularity != RSSR_SINGULARITY_NONE ? RSSR_ERR_SINGULAR : RSSR_OK;
 }
 

@@ -179,6 +179,50 @@ static void test_params_near_gimbal_lock(void) {
     }
 }
 
+/* fuzz_estimate: a double rocker whose joint-2 circle centre lies on the mirror plane (wz = 0,
+ * alpha = pi). The completion of the lifted direction computed wz^2 = u0 - base - wx^2 - wy^2
+ * as -1e-17 and dropped both roots, so only the other sign of the direction was completed: a
+ * pose 1 m away that the default SAMPSON iterations took to a wrong minimum (residual 0.018
+ * rad) and returned with RSSR_OK; LINEAR gave it as RSSR_ERR_MIXED_BRANCHES. Now every method
+ * lands on the pose; and since the pose and its mirror coincide there, the samples do not fix
+ * the mirror direction to first order (the dz column of the Jacobian is 1e-13 of the others):
+ * RSSR_ERR_SINGULAR, which the condition of unit columns hid (it read 100). */
+static void test_mirror_plane_completion(void) {
+    rssr_geometry g;
+    CHECK_STATUS(rssr_geometry_init(0.75696948249126217, 0.099999999999997202,
+                                    0.99609570312499995, &g),
+                 RSSR_OK);
+    const double rows[12] = {
+        0.9999247018391445,     -0.012271538285719884,  1.7852386235972517e-13,
+        3.5524368286132812e-05, -0.012271538285719884,  -0.9999247018391445,
+        1.2246467991473532e-16, 0.29999999999999982,    1.7850891701121245e-13,
+        -2.3132178704115224e-15, -1.0,                  0.0};
+    rssr_transform truth;
+    transform_from_rows(rows, &truth);
+    const rssr_sweep sweep = {1, 0, RSSR_BRANCH_LOOP, 0.01, 1.0, 34.0};
+    double theta1[256], theta2[256];
+    size_t n = 0;
+    CHECK_STATUS(rssr_sweep_generate(&g, &truth, &sweep, 256, theta1, theta2, &n), RSSR_OK);
+    CHECK(n > 100);
+    const rssr_method methods[] = {RSSR_METHOD_SAMPSON, RSSR_METHOD_ALGEBRAIC,
+                                   RSSR_METHOD_TAUBIN, RSSR_METHOD_LINEAR};
+    for (size_t k = 0; k < sizeof methods / sizeof methods[0]; ++k) {
+        rssr_estimate_options options;
+        rssr_estimate_options_default(&options);
+        options.method = methods[k];
+        rssr_estimate_report report;
+        CHECK_STATUS(rssr_estimate_solve(&g, n, theta1, theta2, &options, NULL, 0, NULL, &report),
+                     RSSR_ERR_SINGULAR);
+        CHECK(report.uncertainty.singularity == RSSR_SINGULARITY_RANK ||
+              report.uncertainty.singularity == RSSR_SINGULARITY_CONDITION);
+        double error[6], worst = 0.0;
+        CHECK_STATUS(rssr_pose_error_body(&truth, &report.pose, error), RSSR_OK);
+        for (int i = 0; i < 6; ++i) worst = fmax(worst, fabs(error[i]));
+        /* along the unseen direction the cost grows with the fourth power of the error */
+        CHECK(worst < 1e-5);
+    }
+}
+
 int main(void) {
     test_overflowing_scale();
     test_touching_zeros_pi_apart();
@@ -186,5 +230,6 @@ int main(void) {
     test_missed_degeneracy();
     test_log_small_rotation();
     test_params_near_gimbal_lock();
+    test_mirror_plane_completion();
     return check_summary("test_fuzz_regressions");
 }

@@ -232,3 +232,32 @@ def test_singular_pose_raises_with_the_report() -> None:
     assert predicted.singular and predicted.singularity == "rank" and predicted.reason
     both = rc.predict_uncertainty(geometry, coaxial, n=400, sigma_theta=1e-4, branch="loop")
     assert not both.singular
+
+
+def test_a_commanded_pose_far_off_gets_a_second_opinion() -> None:
+    """Regression: from a commanded pose far off, Levenberg-Marquardt can settle in a wrong
+    basin with residuals of 0.06-0.2 rad, which was returned as OK. A fit far above the lifted
+    bound is now fitted again from the guess-free start, and the lower cost wins."""
+    rng = np.random.default_rng(5)
+    geometry = rc.Geometry(1.0, 1.0, 1.0)
+    wrong, right = [], 0
+    while right + len(wrong) < 60:
+        pose = rc.Pose.from_params(*rng.uniform(-1, 1, 3), rng.uniform(-math.pi, math.pi),
+                                   rng.uniform(-1.5, 1.5), rng.uniform(-math.pi, math.pi))
+        try:
+            s = rc.simulate_sweep(geometry, pose, branch="loop", n_step=131072,
+                                  sample_rate=200.0, seed=right + len(wrong))
+            if len(s.theta1) < 50:
+                continue
+            rc.estimate(geometry, s.theta1, s.theta2, guess=pose)
+        except rc.RssrError:
+            continue  # not assemblable, too short, or singular at the true pose itself
+        off = rng.normal(0.0, 1.0, 6) * np.array([0.3, 0.3, 0.3, 0.8, 0.8, 0.8])
+        commanded = rc.Pose.from_params(pose.params + off)
+        e = rc.estimate(geometry, s.theta1, s.theta2, guess=commanded)
+        error = min(np.abs(pose.error_body(e.pose)).max(), np.abs(pose.error_body(e.mirror)).max())
+        if error < 1e-3:
+            right += 1
+        else:
+            wrong.append((error, e.residual_rms_angle))
+    assert wrong == []

@@ -23,8 +23,11 @@ SENSOR_PARAMETERS = {1: ("real", 0.1), 2: ("real", 0.1), 3: ("real", 0.2), 11: (
 SENSOR_POSE = (0.044, 0.108, 0.147, -2.984, 0.029, 0.250)
 SENSOR_REAL_OUTPUTS = (30, 31, 34, 35)      # theta1_actual, theta2, angle1, angle2
 SENSOR_INT_OUTPUTS = (32, 33, 37, 38)       # counts1, counts2, mobility_class, active_branch
+# guess_mode 2: started from the commanded pose, as a cell runs it (guess-free, the estimates
+# from the first short arc of the sweep are declared ambiguous and not trusted)
 ESTIMATOR_PARAMETERS = {1: ("real", 0.1), 2: ("real", 0.1), 3: ("real", 0.2),
-                        14: ("real", 50.0)}
+                        14: ("real", 50.0), 16: ("int", 2)}
+ESTIMATOR_COMMAND_VR = 24  # x_cmd .. gamma_cmd
 ESTIMATOR_REAL_OUTPUTS = tuple(range(30, 42)) + (43,)  # pose, sigmas, ks, residual_rms
 ESTIMATOR_INT_OUTPUTS = (42, 45)                        # samples, status
 
@@ -66,7 +69,9 @@ def estimator_script(steps: int) -> str:
     sweep = rc.simulate_sweep(geometry, rc.Pose.from_params(*SENSOR_POSE), branch="loop",
                               noise_sigma=1e-4, seed=4, speed=6.0, sample_rate=1000.0)
     assert len(sweep.theta1) >= steps
-    lines = ["init 0", *_set_lines(ESTIMATOR_PARAMETERS), "exit"]
+    lines = ["init 0", *_set_lines(ESTIMATOR_PARAMETERS),
+             *[f"real {ESTIMATOR_COMMAND_VR + i} {v!r}" for i, v in enumerate(SENSOR_POSE)],
+             "exit"]
     for k in range(steps):
         lines += [f"real 20 {float(sweep.theta1[k])!r}", f"real 21 {float(sweep.theta2[k])!r}",
                   "step 0.001", "get " + " ".join(map(str, ESTIMATOR_REAL_OUTPUTS)),

@@ -74,16 +74,17 @@ def test_whole_history_equals_core(fmu_dir, tmp_path, sweep, version):
     rows = feed(e, theta1, theta2)
     e.close()
     geometry = rc.Geometry(**GEOMETRY)
-    for k in (7, 50):
-        # Too few samples, or a sweep too short: the core refuses (insufficient data, or no
-        # convergence); the FMU reports the same status, not valid, and goes on.
+    for k in (7, 50, 300):
+        # Too few samples, a sweep too short, or a short arc without a commanded pose (its
+        # guess-free estimate lies 2.7 rad off: declared ambiguous): the core refuses; the FMU
+        # reports the same status, not valid, and goes on.
         accumulator = rc.MomentAccumulator(geometry)
         accumulator.add(theta1[:k + 1], theta2[:k + 1])
         with pytest.raises(rc.RssrError) as refused:
             accumulator.estimate(method="taubin", sigma_theta=SIGMA)
         assert rows[k]["status"] == refused.value.status != 0
         assert rows[k]["valid"] == 0 and rows[k]["samples"] == k + 1
-    for k in (400, 1000, len(theta1) - 1):
+    for k in (700, 1000, len(theta1) - 1):
         accumulator = rc.MomentAccumulator(geometry)
         accumulator.add(theta1[:k + 1], theta2[:k + 1])
         assert_equals_core(rows[k], accumulator)
@@ -96,7 +97,12 @@ def test_whole_history_equals_core(fmu_dir, tmp_path, sweep, version):
 def test_sliding_window_equals_core_blocks(fmu_dir, tmp_path, sweep, version):
     theta1, theta2 = sweep
     window = 700
-    e = estimator(fmu_dir, tmp_path, version, {"refresh_rate": 0.0, "window": window})
+    # A window holds a short arc: started from the commanded pose (guess-free, its estimates
+    # would be declared ambiguous).
+    commanded = rc.Pose.from_params(*POSE)
+    command = {f"{name}_cmd": value for name, value in zip(POSE_NAMES, POSE)}
+    e = estimator(fmu_dir, tmp_path, version,
+                  {"refresh_rate": 0.0, "window": window, "guess_mode": 2, **command})
     rows = feed(e, theta1, theta2)
     e.close()
     geometry = rc.Geometry(**GEOMETRY)
@@ -112,7 +118,7 @@ def test_sliding_window_equals_core_blocks(fmu_dir, tmp_path, sweep, version):
             part.add(theta1[start:min(start + block, n)], theta2[start:min(start + block, n)])
             accumulator.merge(part)
         assert accumulator.count >= min(n, window)
-        assert_equals_core(rows[k], accumulator)
+        assert_equals_core(rows[k], accumulator, guess=commanded)
 
 
 @pytest.mark.parametrize("version", VERSIONS)

@@ -7,8 +7,9 @@
  * Checked: a known status; no write past n in rejected[]; a too-small workspace is refused; on
  * RSSR_OK the pose and its mirror are rigid, the parameters match the pose, the figures are
  * finite and n_used + n_rejected = n; physical mode without noise or outliers: the estimate
- * closes the linkage at every sample (residual RMS at rounding level) whenever it succeeds; the
- * moment form agrees with the batch ALGEBRAIC estimate it promises to equal. */
+ * closes the linkage at every sample (residual RMS at rounding level) whenever it succeeds, and
+ * LINEAR lands in the basin of the true pose or its mirror; the moment form runs on the same
+ * samples. */
 #include "fuzz_input.h"
 
 #define MAX_SAMPLES 256
@@ -122,17 +123,21 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
     if (status == RSSR_OK) {
         check_report(&report, n);
         if (exact && !options.robust) {
-            /* The iterated methods reach rounding. LINEAR (the guess-free start, returned
-             * without iteration) is not checked: from about ten exact samples of a short
-             * sweep it can return RSSR_OK with a pose 0.5 m off (residual 4e-6 of the scale),
-             * a known open finding (docs/guarantees.md). */
             /* TAUBIN works from the moments, whose objective u^T M u cancels to the extended
              * precision of the sums: exact data stop at ~1e-9 of the scale (with 9 samples at
-             * condition 5e4, a pose 1e-5 m off), the raw-sample methods at rounding. */
+             * condition 5e4, a pose 1e-5 m off), the raw-sample methods at rounding. LINEAR,
+             * the guess-free start returned without iteration, is as precise as the moments'
+             * eigenvectors (9 samples at condition 3e4: 2e-5 off) but must lie in the basin of
+             * the true pose or its mirror (wrong basins lie 0.2-1 m or rad away). */
             const double scale = fuzz_joint_scale(&g, &t);
-            const double floor_ = options.method == RSSR_METHOD_TAUBIN ? 1e-7 : 1e-9;
-            if (options.method != RSSR_METHOD_LINEAR)
+            if (options.method == RSSR_METHOD_LINEAR) {
+                const double off = fmin(pose_distance(&report.pose, &t),
+                                        pose_distance(&report.mirror, &t));
+                FUZZ_REQUIRE(off <= 1e-2 * (1.0 + g.l1 + g.l2 + g.l3));
+            } else {
+                const double floor_ = options.method == RSSR_METHOD_TAUBIN ? 1e-7 : 1e-9;
                 FUZZ_REQUIRE(report.residual_rms <= floor_ * scale);
+            }
         }
     }
 

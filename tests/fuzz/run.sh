@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Builds the core's libFuzzer targets (clang, ASan + UBSan, RSSR_FUZZ=ON) and runs each for a
-# bounded time, two at a time:
+# bounded time, RSSR_FUZZ_JOBS (default 2) at a time, in RSSR_FUZZ_BUILD (default build/fuzz):
 #     tests/fuzz/run.sh [SECONDS_EACH] [TARGET...]      (default 30 s, every fuzz_*.c)
 #     tests/fuzz/run.sh 3600                            (the long run: an hour per target)
 # Seeds come from the golden vectors (make_seeds.py); the corpus each run finds is kept in
@@ -11,13 +11,15 @@
 # The last line per target gives its executions; build/fuzz/summary.txt collects them.
 # Deterministic mode, for CI: RSSR_FUZZ_RUNS="fuzz_joint=500000 fuzz_pose=..." gives each target
 # a fixed number of executions from the fixed seed RSSR_FUZZ_SEED (default 1) instead of a time,
-# so a run's result depends only on the code, not on the machine's load.
+# so a run's result depends only on the code, not on the machine's load. Before fuzzing, each
+# target replays the inputs of its past findings, tests/fuzz/findings/<target>-*: a fixed
+# finding stays fixed.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/../.." && pwd)
 cd "$root"
 seconds=${1:-30}
 shift || true
-build=build/fuzz
+build=${RSSR_FUZZ_BUILD:-build/fuzz}
 CC=clang cmake -S . -B "$build" -DRSSR_FUZZ=ON -DRSSR_BUILD_TESTS=OFF \
     -DCMAKE_BUILD_TYPE=RelWithDebInfo >/dev/null
 cmake --build "$build" -j "$(nproc)" >/dev/null
@@ -32,7 +34,15 @@ python3 tests/fuzz/make_seeds.py "$build/seeds"
 run_target() {
     local target=$1 log="$build/logs/$1.log"
     mkdir -p "$build/corpus/$target" "$build/findings/$target" "$build/seeds/$target" "$build/logs"
-    local status=0 budget=(-max_total_time="$seconds") runs_wanted
+    local status=0 budget=(-max_total_time="$seconds") runs_wanted past
+    for past in tests/fuzz/findings/"$target"-*; do
+        [ -e "$past" ] || continue
+        if ! "$build/tests/fuzz/$target" "$past" >"$log" 2>&1; then
+            echo "$target: FINDING again: $past" | tee -a "$build/summary.txt"
+            tail -n 20 "$log" >&2
+            return 1
+        fi
+    done
     runs_wanted=$(tr ' ' '\n' <<<"${RSSR_FUZZ_RUNS:-}" | sed -n "s/^$target=//p")
     if [ -n "$runs_wanted" ]; then
         budget=(-runs="$runs_wanted" -seed="${RSSR_FUZZ_SEED:-1}")
@@ -61,7 +71,7 @@ pids=()
 for target in "${targets[@]}"; do
     run_target "$target" &
     pids+=($!)
-    if [ "${#pids[@]}" -ge 2 ]; then
+    if [ "${#pids[@]}" -ge "${RSSR_FUZZ_JOBS:-2}" ]; then
         wait "${pids[0]}" || failed=1
         pids=("${pids[@]:1}")
     fi

@@ -15,6 +15,7 @@ from rssr_gateway.workflow import Gateway
 
 log = logging.getLogger("rssr.gateway")
 
+ACQUISITION_TYPES = ("canopen", "modbus", "simulated")  # values of [acquisition].type
 SIMULATION_KEYS = ("true_pose", "sweep_period", "branch", "resolution", "sync_period",
                    "supervision")
 # The virtual encoders run on Python threads, not in hardware: on a loaded host their PDOs can
@@ -61,8 +62,12 @@ def source_from_config(config: GatewayConfig) -> PairSource:
         from rssr_gateway.encoders import CanopenPairSource
 
         return CanopenPairSource(canopen_config(table))
+    if kind == "modbus":
+        from rssr_gateway.encoders import ModbusPairSource
+
+        return ModbusPairSource(modbus_config(table))
     raise ConfigError(
-        f"[acquisition].type must be 'canopen' or 'simulated', got {kind!r}"
+        f"[acquisition].type must be one of {', '.join(map(repr, ACQUISITION_TYPES))}, got {kind!r}"
         " (use rssr gateway --simulate for the built-in simulated cell)")
 
 
@@ -95,6 +100,20 @@ def canopen_config(table: Mapping[str, Any]) -> Any:
                  for i, e in enumerate(encoders))
     return _build(CanopenSourceConfig, "[acquisition]",
                   {**options, "bus": bus, "encoders": pair})
+
+
+def modbus_config(table: Mapping[str, Any]) -> Any:
+    """ModbusSourceConfig from ``[acquisition]`` (type = "modbus"): an ``[acquisition.link]``
+    table shared by both encoders, two ``[[acquisition.encoder]]`` tables (joint 1, joint 2;
+    each may have its own ``link`` and ``layout``), ``[acquisition.supervision]``, the other
+    keys as is."""
+    from rssr_gateway.encoders import EncoderConfigError
+    from rssr_gateway.encoders.modbus_config import modbus_config_from_mapping
+
+    try:
+        return modbus_config_from_mapping({k: v for k, v in table.items() if k != "type"})
+    except EncoderConfigError as exc:
+        raise ConfigError(str(exc)) from exc
 
 
 async def serve(config: GatewayConfig, source: PairSource) -> int:

@@ -171,5 +171,5 @@ def test_configuration_from_a_toml_table() -> None:
     assert config.supervision.watchdog == 0.1 and config.poll_period == 0.01
     with pytest.raises(EncoderConfigError, match="unknown key"):
         modbus_config_from_mapping({"encoder": [{"unit_id": 1, "unit": 3}, {"unit_id": 2}]})
-    with pytest.raises(EncoderConfigError, match="two encoder"):
+    with pytest.raises(EncoderConfigError, match=r"two \[\[acquisition.encoder\]\] tables"):
         modbus_config_from_mapping({"encoder": [{"unit_id": 1}]})

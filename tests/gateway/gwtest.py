@@ -1,14 +1,20 @@
-"""Helpers of the gateway tests: an event loop in a thread, raw Modbus frames, mbpoll."""
+"""Helpers of the gateway tests: an event loop in a thread, raw Modbus frames, mbpoll, the
+gateway as a separate process."""
 
 from __future__ import annotations
 
 import asyncio
+import json
+import os
 import shutil
 import socket
 import struct
 import subprocess
+import sys
 import threading
-from collections.abc import Coroutine
+import time
+from collections.abc import Callable, Coroutine
+from pathlib import Path
 from typing import Any, TypeVar
 
 T = TypeVar("T")
@@ -135,3 +141,72 @@ def command_words(request: int, mode: int = 1, flags: int = 0, samples: int = 0,
             else:
                 put(f"CMD_POSE_{name}", value)
     return words
+
+
+def done(request: int) -> Callable[[dict[str, Any]], bool]:
+    """Status predicate: ``request`` has ended (DONE or ERROR)."""
+    from rssr_gateway.results import StatusBit
+
+    return lambda s: s["ST_REQUEST_ECHO"] == request and bool(s["ST_STATUS"] & (
+        StatusBit.DONE | StatusBit.ERROR))
+
+
+class GatewayProcess:
+    """`rssr gateway ARGS --port 0 --log-format json` as a separate process, its JSON log lines
+    collected, with a PLC-like Modbus client on the port it reports."""
+
+    def __init__(self, args: list[str], cwd: Path) -> None:
+        from pymodbus.client import ModbusTcpClient
+
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "rssr_tools.cli", "gateway", *args, "--port", "0",
+             "--log-format", "json"],
+            cwd=cwd, stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True)
+        self.log: list[dict[str, Any]] = []
+        self._listening = threading.Event()
+        self._reader = threading.Thread(target=self._drain, daemon=True)
+        self._reader.start()
+        if not self._listening.wait(60):
+            self.proc.kill()
+            raise AssertionError(f"gateway did not start: {self.log}")
+        self.port = next(e["port"] for e in self.log if e.get("message") == "gateway listening")
+        self.client = ModbusTcpClient("127.0.0.1", port=self.port, timeout=3, retries=1)
+        assert self.client.connect()
+
+    def _drain(self) -> None:
+        assert self.proc.stderr is not None
+        for line in self.proc.stderr:
+            try:
+                entry = json.loads(line)
+            except json.JSONDecodeError:
+                entry = {"message": line.rstrip()}
+            self.log.append(entry)
+            if entry.get("message") == "gateway listening":
+                self._listening.set()
+
+    def status(self) -> dict[str, Any]:
+        from rssr_gateway.register_map import load
+
+        status = load().block("status")
+        r = self.client.read_holding_registers(status.start, count=status.size, device_id=1)
+        assert not r.isError(), r
+        return decode_status(r.registers)
+
+    def wait(self, predicate: Any, timeout: float = 60.0) -> dict[str, Any]:
+        deadline = time.monotonic() + timeout
+        while True:
+            status = self.status()
+            if predicate(status):
+                return status
+            assert time.monotonic() < deadline, f"timeout: {status}"
+            time.sleep(0.05)
+
+    def request(self, words: list[int]) -> None:
+        assert not self.client.write_registers(0, words, device_id=1).isError()
+
+    def signal(self, sig: int, timeout: float = 30.0) -> int:
+        self.client.close()
+        os.kill(self.proc.pid, sig)
+        code = self.proc.wait(timeout)
+        self._reader.join(10)
+        return code

@@ -4,94 +4,31 @@ SIGTERM shuts down cleanly and stores the running measurement as aborted."""
 
 from __future__ import annotations
 
-import json
-import os
 import signal
 import sqlite3
-import subprocess
-import sys
-import threading
 import time
 from pathlib import Path
-from typing import Any
 
 import numpy as np
-from gwtest import command_words, decode_status
-from pymodbus.client import ModbusTcpClient
+from gwtest import GatewayProcess, command_words, done as _done
 
-from rssr_gateway.results import REGISTER_MAP, Mode, ResultCode, StatusBit
+from rssr_gateway.results import Mode, ResultCode, StatusBit
 from rssr_gateway.store import RecordStore
 
-STATUS = REGISTER_MAP.block("status")
 
-
-class GatewayProcess:
-    def __init__(self, store: Path, cwd: Path) -> None:
-        # 500 Hz SYNC keeps the virtual bus on time on a loaded CI host; a measurement ends by
-        # count or timeout only (the simulated rocker sweeps 96 % of its range), so the long
-        # one is still acquiring when it is killed
-        cell = cwd / "sim.toml"
-        cell.write_text('[acquisition]\ntype = "simulated"\nsync_period = 0.002\n'
-                        '[measurement]\nend_coverage = 1.0\n')
-        self.proc = subprocess.Popen(
-            [sys.executable, "-m", "rssr_tools.cli", "gateway", "--simulate", "--config",
-             str(cell), "--port", "0", "--store", str(store), "--log-format", "json"],
-            cwd=cwd, stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True)
-        self.log: list[dict[str, Any]] = []
-        self._listening = threading.Event()
-        self._reader = threading.Thread(target=self._drain, daemon=True)
-        self._reader.start()
-        if not self._listening.wait(60):
-            self.proc.kill()
-            raise AssertionError(f"gateway did not start: {self.log}")
-        self.port = next(e["port"] for e in self.log if e.get("message") == "gateway listening")
-        self.client = ModbusTcpClient("127.0.0.1", port=self.port, timeout=3, retries=1)
-        assert self.client.connect()
-
-    def _drain(self) -> None:
-        assert self.proc.stderr is not None
-        for line in self.proc.stderr:
-            try:
-                entry = json.loads(line)
-            except json.JSONDecodeError:
-                entry = {"message": line.rstrip()}
-            self.log.append(entry)
-            if entry.get("message") == "gateway listening":
-                self._listening.set()
-
-    def status(self) -> dict[str, Any]:
-        r = self.client.read_holding_registers(STATUS.start, count=STATUS.size, device_id=1)
-        assert not r.isError(), r
-        return decode_status(r.registers)
-
-    def wait(self, predicate: Any, timeout: float = 60.0) -> dict[str, Any]:
-        deadline = time.monotonic() + timeout
-        while True:
-            status = self.status()
-            if predicate(status):
-                return status
-            assert time.monotonic() < deadline, f"timeout: {status}"
-            time.sleep(0.05)
-
-    def request(self, words: list[int]) -> None:
-        assert not self.client.write_registers(0, words, device_id=1).isError()
-
-    def signal(self, sig: int, timeout: float = 30.0) -> int:
-        self.client.close()
-        os.kill(self.proc.pid, sig)
-        code = self.proc.wait(timeout)
-        self._reader.join(10)
-        return code
-
-
-def _done(request: int) -> Any:
-    return lambda s: s["ST_REQUEST_ECHO"] == request and s["ST_STATUS"] & (
-        StatusBit.DONE | StatusBit.ERROR)
+def _simulated_gateway(store: Path, cwd: Path) -> GatewayProcess:
+    # 500 Hz SYNC keeps the virtual bus on time on a loaded CI host; a measurement ends by
+    # count or timeout only (the simulated rocker sweeps 96 % of its range), so the long
+    # one is still acquiring when it is killed
+    cell = cwd / "sim.toml"
+    cell.write_text('[acquisition]\ntype = "simulated"\nsync_period = 0.002\n'
+                    '[measurement]\nend_coverage = 1.0\n')
+    return GatewayProcess(["--simulate", "--config", str(cell), "--store", str(store)], cwd)
 
 
 def test_sigkill_mid_measurement_loses_nothing_committed(tmp_path: Path) -> None:
     store_path = tmp_path / "records.sqlite3"
-    gw = GatewayProcess(store_path, tmp_path)
+    gw = _simulated_gateway(store_path, tmp_path)
     try:
         gw.request(command_words(1, Mode.SINGLE, samples=1200))
         first = gw.wait(_done(1))
@@ -116,7 +53,7 @@ def test_sigkill_mid_measurement_loses_nothing_committed(tmp_path: Path) -> None
     assert np.all(np.diff(cycles) > 0)
     store.close()
 
-    again = GatewayProcess(store_path, tmp_path)
+    again = _simulated_gateway(store_path, tmp_path)
     try:
         restored = again.status()
         assert restored["ST_REQUEST_ECHO"] == 2 and restored["ST_RESULT"] == ResultCode.ABORTED
@@ -137,7 +74,7 @@ def test_sigkill_mid_measurement_loses_nothing_committed(tmp_path: Path) -> None
 
 def test_sigterm_stores_the_running_measurement_as_aborted(tmp_path: Path) -> None:
     store_path = tmp_path / "records.sqlite3"
-    gw = GatewayProcess(store_path, tmp_path)
+    gw = _simulated_gateway(store_path, tmp_path)
     try:
         gw.request(command_words(7, Mode.SINGLE, samples=60000, timeout=120.0))
         gw.wait(lambda s: s["ST_REQUEST_ECHO"] == 7 and s["ST_ACQ_SAMPLES"] > 300)

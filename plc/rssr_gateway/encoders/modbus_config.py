@@ -102,6 +102,9 @@ class ModbusEncoderConfig:
         return counts_to_angle(counts, self.resolution, self.zero, self.direction)
 
 
+MODBUS_WATCHDOG = 0.06  # s, the Modbus back end's default watchdog (CANopen's is 0.05 s)
+
+
 @dataclass(frozen=True, slots=True)
 class ModbusSourceConfig:
     """Both encoders, the polling period and the supervision."""
@@ -109,11 +112,12 @@ class ModbusSourceConfig:
     encoders: tuple[ModbusEncoderConfig, ModbusEncoderConfig]
     poll_period: float = 0.005  # s between polls of the same encoder
     max_gap: float | None = None  # s between the bracketing samples of an interpolation; None = 3 periods
-    supervision: SupervisionConfig = field(default_factory=lambda: SupervisionConfig(watchdog=0.06))
+    supervision: SupervisionConfig = field(default_factory=lambda: SupervisionConfig(watchdog=MODBUS_WATCHDOG))
 
     def __post_init__(self) -> None:
-        if isinstance(self.supervision, Mapping):  # a TOML table
-            object.__setattr__(self, "supervision", supervision_from_mapping(self.supervision))
+        if isinstance(self.supervision, Mapping):  # a TOML table: its keys over this back end's defaults
+            object.__setattr__(self, "supervision",
+                               supervision_from_mapping({"watchdog": MODBUS_WATCHDOG, **self.supervision}))
         _require(len(self.encoders) == 2, "exactly two encoders (joint 1, joint 2)")
         a, b = self.encoders
         _require(not (a.link == b.link and a.unit_id == b.unit_id), "the two encoders need distinct unit ids on one link")
@@ -133,26 +137,30 @@ def _table(cls: type, where: str, table: object) -> object:
     _require(not unknown, f"{where}: unknown key(s) {', '.join(unknown)} (known: {', '.join(sorted(known))})")
     try:
         return cls(**table)
-    except TypeError as exc:
+    except (TypeError, ValueError) as exc:  # EncoderConfigError is a ValueError
         raise EncoderConfigError(f"{where}: {exc}") from exc
 
 
 def modbus_config_from_mapping(table: Mapping[str, object]) -> ModbusSourceConfig:
-    """A ModbusSourceConfig from a TOML-style table: ``link`` (shared by both encoders unless an
-    encoder has its own), ``encoder`` (two tables: joint 1, joint 2, each with an optional
-    ``layout`` and ``link``), ``supervision``, and the other keys of ModbusSourceConfig."""
+    """A ModbusSourceConfig from the ``[acquisition]`` table of cell.toml (without its ``type``):
+    ``link`` (shared by both encoders unless an encoder has its own), ``encoder`` (two tables:
+    joint 1, joint 2, each with an optional ``layout`` and ``link``), ``supervision``, and the
+    other keys of ModbusSourceConfig. Errors name the TOML table of the offending key."""
     options = {k: v for k, v in table.items() if k not in ("link", "encoder")}
     encoders = table.get("encoder")
     if not isinstance(encoders, list) or len(encoders) != 2:
-        raise EncoderConfigError("modbus: needs exactly two encoder tables (joint 1, then joint 2)")
+        raise EncoderConfigError("[acquisition]: needs exactly two [[acquisition.encoder]] tables "
+                                 "(joint 1, then joint 2)")
     shared = table.get("link", {})
     built = []
     for number, entry in enumerate(encoders, start=1):
+        where = f"[[acquisition.encoder]] #{number}"
         if not isinstance(entry, Mapping):
-            raise EncoderConfigError(f"modbus encoder #{number}: expected a table")
+            raise EncoderConfigError(f"{where}: expected a table")
         fields_ = dict(entry)
-        fields_["link"] = _table(ModbusLink, f"modbus encoder #{number} link", fields_.get("link", shared))
+        link_where = f"{where} link" if "link" in fields_ else "[acquisition.link]"
+        fields_["link"] = _table(ModbusLink, link_where, fields_.get("link", shared))
         if "layout" in fields_:
-            fields_["layout"] = _table(ModbusEncoderLayout, f"modbus encoder #{number} layout", fields_["layout"])
-        built.append(_table(ModbusEncoderConfig, f"modbus encoder #{number}", fields_))
-    return _table(ModbusSourceConfig, "modbus", {**options, "encoders": tuple(built)})  # type: ignore[return-value]
+            fields_["layout"] = _table(ModbusEncoderLayout, f"{where} layout", fields_["layout"])
+        built.append(_table(ModbusEncoderConfig, where, fields_))
+    return _table(ModbusSourceConfig, "[acquisition]", {**options, "encoders": tuple(built)})  # type: ignore[return-value]

@@ -1,0 +1,147 @@
+"""`rssr gateway --config cell.toml` with the Modbus encoder back end (``[acquisition] type =
+"modbus"``) against the project's virtual Modbus encoders (`rssr encoder-sim modbus`, a pymodbus
+server on 127.0.0.1 in a process of its own), driven over Modbus TCP like a PLC would."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from gwtest import GatewayProcess, command_words, done
+
+from rssr_gateway import config as cfg
+from rssr_gateway.encoders import ModbusPairSource
+from rssr_gateway.encoders.modbus_config import MODBUS_WATCHDOG
+from rssr_gateway.results import Mode, ResultCode, StatusBit
+from rssr_gateway.service import modbus_config, source_from_config
+from rssr_gateway.store import RecordStore
+
+TRUE_POSE = (0.1, 0.05, 0.2, 0.3, -0.2, 0.1)  # m, rad
+TRANSLATION_TOLERANCE = 5e-4  # m
+ROTATION_TOLERANCE = 5e-3  # rad
+POSE_NAMES = ("X", "Y", "Z", "ALPHA", "BETA", "GAMMA")
+
+
+def _cell_toml(encoder_port: int) -> str:
+    # Polled encoders in another Python process on a loaded 2-core host: a coarser watchdog and
+    # pairing window than the hardware defaults, as for the simulated cell. The measurement
+    # ends by count (4 s of joint 1's 4 s oscillation sweep its whole range).
+    return f"""
+[geometry]
+l1 = 0.25
+l2 = 0.25
+l3 = 0.25
+
+[measurement]
+nominal_pose = {list(TRUE_POSE)}
+samples = 800
+timeout = 20.0
+
+[gateway]
+plc_heartbeat_timeout = 0.0
+
+[store]
+path = "records.sqlite3"
+
+[acquisition]
+type = "modbus"
+poll_period = 0.005
+
+[acquisition.link]
+kind = "tcp"
+host = "127.0.0.1"
+port = {encoder_port}
+timeout = 0.2
+
+[[acquisition.encoder]]   # joint 1
+unit_id = 1
+
+[[acquisition.encoder]]   # joint 2
+unit_id = 2
+
+[acquisition.supervision]
+watchdog = 0.25
+pairing_window = 0.25
+"""
+
+
+def test_gateway_measures_with_the_modbus_back_end_from_its_config(tmp_path: Path) -> None:
+    sim = subprocess.Popen(
+        [sys.executable, "-m", "rssr_tools.cli", "encoder-sim", "modbus", "--port", "0",
+         "--pose", *map(str, TRUE_POSE), "--duration", "120"],
+        cwd=tmp_path, stdout=subprocess.PIPE, text=True)
+    try:
+        assert sim.stdout is not None
+        ready = json.loads(sim.stdout.readline())["ready"]
+        cell = tmp_path / "cell.toml"
+        cell.write_text(_cell_toml(ready["port"]))
+        gw = GatewayProcess(["--config", str(cell)], tmp_path)
+        try:
+            gw.request(command_words(1, Mode.SINGLE))
+            result = gw.wait(done(1), timeout=60)
+        finally:
+            assert gw.signal(signal.SIGTERM) == 0, gw.log[-20:]
+        assert result["ST_RESULT"] == ResultCode.OK, (result, gw.log[-20:])
+        assert result["ST_STATUS"] & StatusBit.DONE and result["ST_STATUS"] & StatusBit.POSE_VALID
+        error = np.array([result[f"ST_POSE_{n}"] for n in POSE_NAMES]) - np.array(TRUE_POSE)
+        # A polled pair is off by about joint speed x half a round trip (some 1e-4 rad here, on
+        # a loaded host more), which the published sigma (quantization only, sigma_theta) does
+        # not include: the pose is checked against what that timing error allows.
+        assert np.all(np.abs(error[:3]) < TRANSLATION_TOLERANCE), (error, result)
+        assert np.all(np.abs(error[3:]) < ROTATION_TOLERANCE), (error, result)
+        store = RecordStore(tmp_path / "records.sqlite3")
+        record = store.record(result["ST_RECORD_ID"])
+        store.close()
+        assert record.state == "done" and record.config["acquisition"]["type"] == "modbus"
+        assert record.n_samples == result["ST_SAMPLES_USED"] + result["ST_SAMPLES_REJECTED"]
+        sim.send_signal(signal.SIGTERM)
+        assert sim.wait(10) == 0
+    finally:
+        if sim.poll() is None:
+            sim.kill()
+            sim.wait(5)
+
+
+def test_modbus_acquisition_table_builds_the_modbus_back_end() -> None:
+    config = cfg.parse({"acquisition": {
+        "type": "modbus", "link": {"host": "127.0.0.1", "port": 1502},
+        "encoder": [{"unit_id": 1}, {"unit_id": 2, "direction": -1, "layout": {"function": "holding"}}],
+        "supervision": {"pairing_window": 0.1},
+    }}, check_core=False)
+    source = source_from_config(config)
+    assert isinstance(source, ModbusPairSource)
+    joint1, joint2 = source.config.encoders
+    assert joint1.link.port == joint2.link.port == 1502 and joint2.direction == -1
+    assert joint2.layout.function == "holding"
+    # keys a table leaves out keep the Modbus back end's defaults, not the CANopen ones
+    assert source.config.supervision.watchdog == MODBUS_WATCHDOG
+    assert source.config.supervision.pairing_window == 0.1
+
+
+@pytest.mark.parametrize("table,message", [
+    ({"type": "modbus", "encoder": [{"unit_id": 1}]},
+     r"exactly two \[\[acquisition.encoder\]\] tables"),
+    ({"type": "modbus", "encoder": [{"unit_id": 1}, {"unit_id": 2, "unit": 3}]},
+     r"\[\[acquisition.encoder\]\] #2: unknown key\(s\) unit"),
+    ({"type": "modbus", "link": {"host": "localhost"}, "encoder": [{"unit_id": 1}, {"unit_id": 2}]},
+     r"\[acquisition.link\]: host must be an IP address"),
+    ({"type": "modbus", "encoder": [{"unit_id": 1}, {"unit_id": 300}]},
+     r"\[\[acquisition.encoder\]\] #2: unit_id must be 1..247"),
+    ({"type": "modbus", "poll_period": 5.0, "encoder": [{"unit_id": 1}, {"unit_id": 2}]},
+     r"\[acquisition\]: poll_period must be"),
+])
+def test_modbus_acquisition_mistakes_are_named(table: dict[str, object], message: str) -> None:
+    with pytest.raises(cfg.ConfigError, match=message):
+        modbus_config(table)
+
+
+def test_unknown_acquisition_type_names_the_allowed_ones() -> None:
+    config = cfg.parse({"acquisition": {"type": "profibus"}}, check_core=False)
+    with pytest.raises(cfg.ConfigError,
+                       match=r"type must be one of 'canopen', 'modbus', 'simulated', got 'profibus'"):
+        source_from_config(config)

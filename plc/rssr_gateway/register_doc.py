@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 from rssr_gateway.register_map import RegisterMap
@@ -15,6 +16,20 @@ def _cell(text: str) -> str:
 
 def _scale(scale: float) -> str:
     return "1" if scale == 1.0 else f"{scale:g}"
+
+
+def _enum_heading(name: str) -> str:
+    return f"Enum {name}"
+
+
+def _bits_heading(name: str) -> str:
+    return f"Bits {name}"
+
+
+def _anchor(heading: str) -> str:
+    """GitHub's anchor of a heading: lower case, characters other than letters, digits, ``_``,
+    ``-`` and spaces dropped, spaces as hyphens (``result_code`` keeps its underscore)."""
+    return re.sub(r"[^\w\- ]", "", heading.lower()).replace(" ", "-")
 
 
 def render_markdown(rmap: RegisterMap) -> str:
@@ -62,9 +77,9 @@ def render_markdown(rmap: RegisterMap) -> str:
             addr = str(reg.address) if reg.count == 1 else f"{reg.address}–{reg.address + 1}"
             extra = ""
             if reg.enum:
-                extra = f" Values: [{reg.enum}](#enum-{reg.enum.replace('_', '-')})."
+                extra = f" Values: [{reg.enum}](#{_anchor(_enum_heading(reg.enum))})."
             if reg.bits:
-                extra = f" Bits: [{reg.bits}](#bits-{reg.bits.replace('_', '-')})."
+                extra = f" Bits: [{reg.bits}](#{_anchor(_bits_heading(reg.bits))})."
             if reg.access == "rw" and reg.default:
                 extra += f" Initial value {reg.default}."
             out.append(
@@ -74,7 +89,7 @@ def render_markdown(rmap: RegisterMap) -> str:
     for enum in rmap.enums.values():
         out += [
             "",
-            f"## Enum {enum.name}",
+            f"## {_enum_heading(enum.name)}",
             "",
             _cell(enum.description),
             "",
@@ -85,7 +100,7 @@ def render_markdown(rmap: RegisterMap) -> str:
     for field in rmap.bitfields.values():
         out += [
             "",
-            f"## Bits {field.name}",
+            f"## {_bits_heading(field.name)}",
             "",
             _cell(field.description),
             "",

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The main job: install what the project needs (tools/install-deps.sh), then run the cell gateway
 # on the simulated linkage with virtual CiA 406 encoders, Modbus TCP on 127.0.0.1:5020.
-# Extra arguments go to `rssr gateway --simulate` (e.g. --pose 0.1,0.05,0.2,0.3,-0.2,0.1,
+# Extra arguments go to `rssr gateway --simulate` (e.g. --pose 0.1 0.05 0.2 0.3 -0.2 0.1 (m, rad),
 # --port 1502, --log-format text). Stop it with Ctrl-C or SIGTERM.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)

@@ -42,7 +42,7 @@ def gateway_port(tmp_path: pathlib.Path) -> Iterator[int]:
         encoding="utf-8")
     log = open(tmp_path / "gateway.log", "w", encoding="utf-8")
     proc = subprocess.Popen([str(rssr), "gateway", "--simulate", "--config", str(tmp_path / "cell.toml"),
-                             "--pose", pose, "--port", str(port), "--store", str(tmp_path / "records.sqlite3")],
+                             "--pose", *map(str, TRUE_POSE), "--port", str(port), "--store", str(tmp_path / "records.sqlite3")],
                             cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=log)
     try:
         deadline = time.monotonic() + 30

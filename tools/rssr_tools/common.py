@@ -27,6 +27,7 @@ DEFAULT_POSE: dict[str, float] = {
     "x": 0.044, "y": 0.108, "z": 0.147, "alpha": -2.984, "beta": 0.029, "gamma": 0.250,
 }
 POSE_KEYS = ("x", "y", "z", "alpha", "beta", "gamma")
+POSE_METAVAR = tuple(key.upper() for key in POSE_KEYS)  # --pose X Y Z ALPHA BETA GAMMA
 GEOMETRY_FLAGS = {
     "l1": "crank 1: distance of sphere S1 from axis z1",
     "l2": "crank 2: distance of sphere S2 from axis z2",
@@ -46,7 +47,7 @@ def add_linkage_arguments(parser: argparse.ArgumentParser) -> None:
                        help="TOML file with [geometry] and [pose] tables (flags override it)")
     for name, what in GEOMETRY_FLAGS.items():
         group.add_argument(f"--{name}", type=float, metavar="M", help=f"{what} (m)")
-    group.add_argument("--pose", type=float, nargs=6, metavar=("X", "Y", "Z", "ALPHA", "BETA", "GAMMA"),
+    group.add_argument("--pose", type=float, nargs=6, metavar=POSE_METAVAR,
                        help="pose of frame {2} in {1} (Eq. 14): x y z in m, angles in rad "
                             "(degrees with --deg)")
     group.add_argument("--deg", action="store_true", help="the angles of --pose are in degrees")

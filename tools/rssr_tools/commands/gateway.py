@@ -5,15 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-
-def _pose(text: str) -> list[float]:
-    try:
-        values = [float(v) for v in text.replace(",", " ").split()]
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not six numbers: {text!r}") from None
-    if len(values) != 6:
-        raise argparse.ArgumentTypeError("expected six numbers: x,y,z (m),alpha,beta,gamma (rad)")
-    return values
+from rssr_tools.common import POSE_METAVAR
 
 
 def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -29,8 +21,9 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     parser.add_argument("--config", type=Path, help="cell configuration (TOML)")
     parser.add_argument("--simulate", action="store_true",
                         help="simulated linkage and encoders (default geometry, or --config's)")
-    parser.add_argument("--pose", type=_pose, metavar="X,Y,Z,A,B,G",
-                        help="--simulate: true pose of the simulated flange (m, rad)")
+    parser.add_argument("--pose", type=float, nargs=6, metavar=POSE_METAVAR,
+                        help="--simulate: true pose of the simulated flange, x y z in m, "
+                             "angles in rad (also its nominal pose)")
     parser.add_argument("--host", help="bind address (default 127.0.0.1)")
     parser.add_argument("--port", type=int, help="TCP port (default 5020)")
     parser.add_argument("--store", type=Path, help="record store file (SQLite)")

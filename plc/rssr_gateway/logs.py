@@ -41,11 +41,15 @@ class TextFormatter(logging.Formatter):
         return text
 
 
+PACKAGE_LOGGER = "rssr_gateway"  # every module logs to logging.getLogger(__name__), below this one
+
+
 def configure(log_format: str = "json", level: str = "info") -> None:
-    """Route the gateway's loggers (rssr.*) to stderr; pymodbus' own logger stays at warning."""
+    """Route every logger of the gateway package (workflow, Modbus server, encoder back ends:
+    ``rssr_gateway.*``) to stderr in ``log_format``; pymodbus' own logger stays at warning."""
     handler = logging.StreamHandler(sys.stderr)
     handler.setFormatter(JsonFormatter() if log_format == "json" else TextFormatter())
-    root = logging.getLogger("rssr")
+    root = logging.getLogger(PACKAGE_LOGGER)
     root.handlers[:] = [handler]
     root.setLevel(level.upper())
     root.propagate = False

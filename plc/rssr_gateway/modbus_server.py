@@ -41,7 +41,7 @@ from rssr_gateway.register_map import (
     encode_value,
 )
 
-log = logging.getLogger("rssr.gateway.modbus")
+log = logging.getLogger(__name__)
 
 ILLEGAL_FUNCTION = 0x01
 ILLEGAL_ADDRESS = 0x02

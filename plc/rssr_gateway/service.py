@@ -13,7 +13,7 @@ from rssr_gateway.config import ConfigError, GatewayConfig
 from rssr_gateway.store import RecordStore
 from rssr_gateway.workflow import Gateway
 
-log = logging.getLogger("rssr.gateway")
+log = logging.getLogger(__name__)
 
 ACQUISITION_TYPES = ("canopen", "modbus", "simulated")  # values of [acquisition].type
 SIMULATION_KEYS = ("true_pose", "sweep_period", "branch", "resolution", "sync_period",

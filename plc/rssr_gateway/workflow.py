@@ -32,7 +32,7 @@ from rssr_gateway.modbus_server import GatewayModbusServer, RegisterImage, Statu
 from rssr_gateway.results import REGISTER_MAP, CommandFlag, Mode, ResultCode, StatusBit
 from rssr_gateway.store import RecordStore, StoreError
 
-log = logging.getLogger("rssr.gateway")
+log = logging.getLogger(__name__)
 
 POSE_NAMES = ("X", "Y", "Z", "ALPHA", "BETA", "GAMMA")
 _POLL = 0.05  # s, longest wait for a pair before the end conditions are checked again

@@ -1,0 +1,82 @@
+"""Every logger of the gateway package goes through the one configured handler and format, the
+encoder back ends' included."""
+
+from __future__ import annotations
+
+import asyncio
+import importlib
+import json
+import logging
+import pkgutil
+import time
+from collections.abc import Iterator
+
+import pytest
+
+import rssr_gateway
+from rssr_gateway import logs
+from rssr_gateway.acquisition import FaultCode
+from rssr_gateway.encoders import (
+    ModbusEncoderConfig,
+    ModbusLink,
+    ModbusPairSource,
+    ModbusSourceConfig,
+    VirtualModbusEncoderServer,
+)
+
+
+@pytest.fixture
+def restored_logging() -> Iterator[None]:
+    """Undoes logs.configure after the test: it is process-wide."""
+    touched = [logging.getLogger(logs.PACKAGE_LOGGER), logging.getLogger("pymodbus")]
+    saved = [(lg, lg.handlers[:], lg.level, lg.propagate) for lg in touched]
+    try:
+        yield
+    finally:
+        for lg, handlers, level, propagate in saved:
+            lg.handlers[:] = handlers
+            lg.setLevel(level)
+            lg.propagate = propagate
+
+
+def test_every_module_logger_is_below_the_configured_one() -> None:
+    prefix = logs.PACKAGE_LOGGER + "."
+    loggers = {}
+    for info in pkgutil.walk_packages(rssr_gateway.__path__, prefix="rssr_gateway."):
+        module = importlib.import_module(info.name)
+        loggers.update({f"{info.name}.{k}": v.name for k, v in vars(module).items()
+                        if isinstance(v, logging.Logger)})
+    assert any(".encoders." in name for name in loggers), loggers
+    outside = {k: v for k, v in loggers.items() if not v.startswith(prefix)}
+    assert not outside, outside
+
+
+def test_an_encoder_back_end_warning_is_a_json_line(
+        restored_logging: None, capsys: pytest.CaptureFixture[str]) -> None:
+    async def scenario() -> None:
+        server = VirtualModbusEncoderServer(port=0)
+        server.add(1, lambda t: 0.5 * t)
+        server.add(2, lambda t: -0.5 * t)
+        await server.start()
+        link = ModbusLink("tcp", "127.0.0.1", server.port, timeout=0.05)
+        source = ModbusPairSource(ModbusSourceConfig(
+            (ModbusEncoderConfig(link, 1), ModbusEncoderConfig(link, 2))))
+        await source.start()
+        try:
+            server.encoders[0].unplugged = True
+            deadline = time.monotonic() + 5.0
+            while source.health().fault != FaultCode.ENCODER1_LOST:
+                assert time.monotonic() < deadline, source.health()
+                await source.next_pair(0.01)
+        finally:
+            await source.stop()
+            await server.stop()
+
+    logs.configure("json", "info")  # as `rssr gateway` does; its handler writes to sys.stderr
+    asyncio.run(scenario())
+    lines = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    entries = [json.loads(line) for line in lines]  # every line of stderr is one JSON object
+    warnings = [e for e in entries if e["logger"] == "rssr_gateway.encoders.modbus_source"
+                and e["level"] == "warning"]
+    assert any("ENCODER1_LOST" in e["message"] for e in warnings), entries
+    assert all(e["time"].endswith("Z") for e in warnings)

@@ -49,15 +49,6 @@ static rssr_status check_options(const rssr_estimate_options *o) {
     return rssr_transform_check(&o->guess);
 }
 
-/* Adds w a a^T to a packed upper triangle (21 entries, row by row). */
-static inline void add_outer(double m[21], double w, const double a[6]) {
-    int k = 0;
-    for (int i = 0; i < 6; ++i) {
-        const double wa = w * a[i];
-        for (int j = i; j < 6; ++j) m[k++] += wa * a[j];
-    }
-}
-
 static void unpack(const double packed[21], double m[36]) {
     int k = 0;
     for (int i = 0; i < 6; ++i)
@@ -77,102 +68,180 @@ static inline void twist_gradient(double p0, double p1, double p2, double v0, do
     out[5] = -2.0 * (p0 * v1 - p1 * v0);
 }
 
-rssr_status rssr_raw_evaluate(const void *context, const rssr_transform *pose,
-                              rssr_normal *normal) {
-    const rssr_raw_objective *o = context;
+/* Samples per block of rssr_raw_evaluate's two loops. */
+#define RAW_BLOCK 64
+
+/* The per-sample quantities of one block of samples at a pose, from a loop without branches
+ * whose iterations are independent: the square root and division of one sample then overlap
+ * with the next sample's work instead of stalling the accumulation that needs them. */
+typedef struct raw_block {
+    double f[RAW_BLOCK];       /* the closure residual */
+    double h1[RAW_BLOCK];      /* df/dtheta1 */
+    double h2[RAW_BLOCK];      /* df/dtheta2 */
+    double inv[RAW_BLOCK];     /* 1 / |grad_theta f|, 0 at a singular point of the locus */
+    double gap2[RAW_BLOCK];    /* sin^2(branch gap / 2): the larger of the two joints' */
+    double m[3][RAW_BLOCK];    /* R^T d, d = S1 - S2 */
+    double p[2][RAW_BLOCK];    /* the sphere centre in {2}: l2 (cos theta2, sin theta2) */
+    double s[2][RAW_BLOCK];    /* the sphere centre in {1}: l1 (cos theta1, sin theta1) */
+} raw_block;
+
+static void raw_block_fill(const rssr_raw_objective *o, const double r[9], const double t[3],
+                           size_t start, size_t count, raw_block *b) {
     const rssr_geometry *g = o->geometry;
     const double l1 = g->l1, l2 = g->l2, l3_squared = g->l3 * g->l3;
     const double o1 = g->offset1, o2 = g->offset2;
+    const double four_l1_squared = 4.0 * l1 * l1, four_l2_squared = 4.0 * l2 * l2;
+    double c1[RAW_BLOCK], s1[RAW_BLOCK], c2[RAW_BLOCK], s2[RAW_BLOCK];
+    if (o->trig) {
+        const double *trig = o->trig + 4 * start;
+        for (size_t k = 0; k < count; ++k) {
+            c1[k] = trig[4 * k];
+            s1[k] = trig[4 * k + 1];
+            c2[k] = trig[4 * k + 2];
+            s2[k] = trig[4 * k + 3];
+        }
+    } else {
+        for (size_t k = 0; k < count; ++k) {
+            c1[k] = cos(o->theta1[start + k]);
+            s1[k] = sin(o->theta1[start + k]);
+            c2[k] = cos(o->theta2[start + k]);
+            s2[k] = sin(o->theta2[start + k]);
+        }
+    }
+    for (size_t k = 0; k < count; ++k) {
+        const double p0 = l2 * c2[k], p1 = l2 * s2[k];
+        const double sx = l1 * c1[k], sy = l1 * s1[k];
+        const double d0 = sx - t[0] - r[0] * p0 - r[1] * p1 - r[2] * o2;
+        const double d1 = sy - t[1] - r[3] * p0 - r[4] * p1 - r[5] * o2;
+        const double d2 = o1 - t[2] - r[6] * p0 - r[7] * p1 - r[8] * o2;
+        const double m0 = r[0] * d0 + r[3] * d1 + r[6] * d2;
+        const double m1 = r[1] * d0 + r[4] * d1 + r[7] * d2;
+        const double m2 = r[2] * d0 + r[5] * d1 + r[8] * d2;
+        const double h1 = 2.0 * (-d0 * sy + d1 * sx);
+        const double h2 = -2.0 * (-m0 * p1 + m1 * p0); /* -2 (R^T d) . dp/dtheta2 */
+        const double h_squared = h1 * h1 + h2 * h2;
+        /* Branch gap: at fixed theta1 the two roots in theta2 are 2 asin(|h2| / rho2) apart,
+         * rho2 the amplitude of the theta2 harmonic of f; likewise for theta1. */
+        const double a2x = m0 + p0, a2y = m1 + p1;
+        const double rho2_squared = four_l2_squared * (a2x * a2x + a2y * a2y);
+        const double b1x = sx - d0, b1y = sy - d1;
+        const double rho1_squared = four_l1_squared * (b1x * b1x + b1y * b1y);
+        const double x2 = h2 * h2 < rho2_squared ? h2 * h2 / rho2_squared : 1.0;
+        const double x1 = h1 * h1 < rho1_squared ? h1 * h1 / rho1_squared : 1.0;
+        b->f[k] = d0 * d0 + d1 * d1 + d2 * d2 - l3_squared;
+        b->h1[k] = h1;
+        b->h2[k] = h2;
+        b->inv[k] = h_squared > 0.0 ? 1.0 / sqrt(h_squared) : 0.0;
+        b->gap2[k] = x1 > x2 ? x1 : x2;
+        b->m[0][k] = m0;
+        b->m[1][k] = m1;
+        b->m[2][k] = m2;
+        b->p[0][k] = p0;
+        b->p[1][k] = p1;
+        b->s[0][k] = sx;
+        b->s[1][k] = sy;
+    }
+}
+
+/* sum_k a[k] b[k] over a block, in four interleaved partial sums: the accumulation is not one
+ * chain of dependent additions (which bounded the whole evaluation), and gcc pairs them into
+ * vector instructions without any reassociation flag. */
+static double block_dot(size_t n, const double a[], const double b[]) {
+    double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
+    size_t k = 0;
+    for (; k + 4 <= n; k += 4) {
+        s0 += a[k] * b[k];
+        s1 += a[k + 1] * b[k + 1];
+        s2 += a[k + 2] * b[k + 2];
+        s3 += a[k + 3] * b[k + 3];
+    }
+    for (; k < n; ++k) s0 += a[k] * b[k];
+    return (s0 + s1) + (s2 + s3);
+}
+
+/* Adds rows^T rows (packed upper triangle, 21 entries) of a block of 6-vectors stored by
+ * component, rows[i][k] = component i of sample k. */
+static void add_block_outer(size_t n, double rows[6][RAW_BLOCK], double m[21]) {
+    int at = 0;
+    for (int i = 0; i < 6; ++i)
+        for (int j = i; j < 6; ++j) m[at++] += block_dot(n, rows[i], rows[j]);
+}
+
+rssr_status rssr_raw_evaluate(const void *context, const rssr_transform *pose,
+                              rssr_normal *normal) {
+    const rssr_raw_objective *o = context;
+    const double o2 = o->geometry->offset2;
     double r[9], t[3];
     for (int i = 0; i < 3; ++i) {
         t[i] = rssr_t(pose, i);
         for (int j = 0; j < 3; ++j) r[3 * i + j] = rssr_r(pose, i, j);
     }
-    /* Accumulated locally (the compiler keeps them out of memory the outputs alias). */
     double jtj[21] = {0}, meat[21] = {0}, jtr[6] = {0};
     double cost = 0.0, sum_f2 = 0.0, sum_angle2 = 0.0, worst_gap2 = 1.0;
     size_t used = 0, branch_counts[4] = {0, 0, 0, 0};
     const int sampson = o->method == RSSR_METHOD_SAMPSON;
     const uint8_t *rejected = o->rejected;
-    const double *theta1 = o->theta1, *theta2 = o->theta2, *trig = o->trig;
-    for (size_t k = 0; k < o->n; ++k) {
-        if (rejected && rejected[k]) continue;
-        double c1, s1, c2, s2;
-        if (trig) {
-            c1 = trig[4 * k];
-            s1 = trig[4 * k + 1];
-            c2 = trig[4 * k + 2];
-            s2 = trig[4 * k + 3];
-        } else {
-            c1 = cos(theta1[k]);
-            s1 = sin(theta1[k]);
-            c2 = cos(theta2[k]);
-            s2 = sin(theta2[k]);
-        }
-        const double p0 = l2 * c2, p1 = l2 * s2;
-        const double sx = l1 * c1, sy = l1 * s1;
-        /* d = S1 - S2 and local = R^T d */
-        const double d0 = sx - t[0] - r[0] * p0 - r[1] * p1 - r[2] * o2;
-        const double d1 = sy - t[1] - r[3] * p0 - r[4] * p1 - r[5] * o2;
-        const double d2 = o1 - t[2] - r[6] * p0 - r[7] * p1 - r[8] * o2;
-        const double f = d0 * d0 + d1 * d1 + d2 * d2 - l3_squared;
-        const double m0 = r[0] * d0 + r[3] * d1 + r[6] * d2;
-        const double m1 = r[1] * d0 + r[4] * d1 + r[7] * d2;
-        const double m2 = r[2] * d0 + r[5] * d1 + r[8] * d2;
-        const double q0 = -p1, q1 = p0; /* dp/dtheta2 */
-        const double h1 = 2.0 * (-d0 * sy + d1 * sx);
-        const double h2 = -2.0 * (m0 * q0 + m1 * q1);
-        double gp[6];
-        twist_gradient(p0, p1, o2, m0, m1, m2, gp);
-        const double h_squared = h1 * h1 + h2 * h2;
-        /* Branch gap: at fixed theta1 the two roots in theta2 are 2 asin(|h2| / rho2) apart,
-         * rho2 the amplitude of the theta2 harmonic of f; likewise for theta1. */
-        const double a2x = m0 + p0, a2y = m1 + p1;
-        const double rho2_squared = 4.0 * l2 * l2 * (a2x * a2x + a2y * a2y);
-        const double b1x = sx - d0, b1y = sy - d1;
-        const double rho1_squared = 4.0 * l1 * l1 * (b1x * b1x + b1y * b1y);
-        const double x2 = h2 * h2 < rho2_squared ? h2 * h2 / rho2_squared : 1.0;
-        const double x1 = h1 * h1 < rho1_squared ? h1 * h1 / rho1_squared : 1.0;
-        worst_gap2 = fmin(worst_gap2, fmax(x1, x2));
-        sum_f2 += f * f;
-        ++used;
-        const double margin = 0.0025 * h_squared; /* (5 % of |h|)^2 */
-        if (h1 * h1 > margin) ++branch_counts[h1 > 0.0 ? 0 : 1];
-        if (h2 * h2 > margin) ++branch_counts[h2 > 0.0 ? 2 : 3];
-        if (sampson) {
-            if (!(h_squared > 0.0)) continue; /* a singular point of the locus: no weight */
-            const double inv_h2 = 1.0 / h_squared;
-            sum_angle2 += f * f * inv_h2;
-            const double inv = sqrt(inv_h2);
-            const double residual = f * inv;
-            /* a1 = R^T dS1/dtheta1; dh1 = (-2 a1, -2 p x a1);
-             * dh2 = (2 q, 2 (local x q) + 2 (p x q)) with q = (q0, q1, 0), p = (p0, p1, o2). */
-            const double e0 = -sy, e1 = sx;
-            const double a0 = r[0] * e0 + r[3] * e1, a1 = r[1] * e0 + r[4] * e1;
-            const double a2 = r[2] * e0 + r[5] * e1;
-            double dh1[6];
-            twist_gradient(p0, p1, o2, a0, a1, a2, dh1);
-            const double dh2[6] = {2.0 * q0,
-                                   2.0 * q1,
-                                   0.0,
-                                   -2.0 * (m2 + o2) * q1,
-                                   2.0 * (m2 + o2) * q0,
-                                   2.0 * ((m0 + p0) * q1 - (m1 + p1) * q0)};
-            double jacobian[6];
-            const double w1 = h1 * inv * residual * inv, w2 = h2 * inv * residual * inv;
-            for (int i = 0; i < 6; ++i) {
-                jacobian[i] = gp[i] * inv - w1 * dh1[i] - w2 * dh2[i];
-                jtr[i] += jacobian[i] * residual;
+    raw_block b;
+    /* Per block: the residuals and Jacobian rows (zero for samples without weight), then their
+     * sums of products. ALGEBRAIC also needs sum |h|^2 g g^T: its rows |h| g. */
+    double residuals[RAW_BLOCK], rows[6][RAW_BLOCK], weighted[6][RAW_BLOCK];
+    for (size_t start = 0; start < o->n; start += RAW_BLOCK) {
+        const size_t count = o->n - start < RAW_BLOCK ? o->n - start : RAW_BLOCK;
+        raw_block_fill(o, r, t, start, count, &b);
+        for (size_t k = 0; k < count; ++k) {
+            residuals[k] = 0.0;
+            for (int i = 0; i < 6; ++i) rows[i][k] = 0.0;
+            if (!sampson)
+                for (int i = 0; i < 6; ++i) weighted[i][k] = 0.0;
+            if (rejected && rejected[start + k]) continue;
+            const double f = b.f[k], h1 = b.h1[k], h2 = b.h2[k];
+            const double m0 = b.m[0][k], m1 = b.m[1][k], m2 = b.m[2][k];
+            const double p0 = b.p[0][k], p1 = b.p[1][k];
+            const double h_squared = h1 * h1 + h2 * h2;
+            if (b.gap2[k] < worst_gap2) worst_gap2 = b.gap2[k];
+            sum_f2 += f * f;
+            ++used;
+            const double margin = 0.0025 * h_squared; /* (5 % of |h|)^2 */
+            if (h1 * h1 > margin) ++branch_counts[h1 > 0.0 ? 0 : 1];
+            if (h2 * h2 > margin) ++branch_counts[h2 > 0.0 ? 2 : 3];
+            double gp[6];
+            twist_gradient(p0, p1, o2, m0, m1, m2, gp);
+            if (sampson) {
+                if (!(h_squared > 0.0)) continue; /* a singular point of the locus: no weight */
+                const double inv = b.inv[k];
+                const double residual = f * inv;
+                sum_angle2 += residual * residual;
+                /* a1 = R^T dS1/dtheta1; dh1 = (-2 a1, -2 p x a1); dh2 = (2 q, 2 (local x q)
+                 * + 2 (p x q)) with q = dp/dtheta2 = (-p1, p0, 0), p = (p0, p1, o2). */
+                const double e0 = -b.s[1][k], e1 = b.s[0][k];
+                const double a0 = r[0] * e0 + r[3] * e1, a1 = r[1] * e0 + r[4] * e1;
+                const double a2 = r[2] * e0 + r[5] * e1;
+                const double q0 = -p1, q1 = p0;
+                double dh1[6];
+                twist_gradient(p0, p1, o2, a0, a1, a2, dh1);
+                const double dh2[6] = {2.0 * q0,
+                                       2.0 * q1,
+                                       0.0,
+                                       -2.0 * (m2 + o2) * q1,
+                                       2.0 * (m2 + o2) * q0,
+                                       2.0 * ((m0 + p0) * q1 - (m1 + p1) * q0)};
+                const double w1 = h1 * inv * residual * inv, w2 = h2 * inv * residual * inv;
+                residuals[k] = residual;
+                for (int i = 0; i < 6; ++i) rows[i][k] = gp[i] * inv - w1 * dh1[i] - w2 * dh2[i];
+            } else {
+                if (h_squared > 0.0) sum_angle2 += f * f / h_squared;
+                const double h_norm = sqrt(h_squared);
+                residuals[k] = f;
+                for (int i = 0; i < 6; ++i) {
+                    rows[i][k] = gp[i];
+                    weighted[i][k] = h_norm * gp[i];
+                }
             }
-            cost += residual * residual;
-            add_outer(jtj, 1.0, jacobian);
-        } else {
-            if (h_squared > 0.0) sum_angle2 += f * f / h_squared;
-            cost += f * f;
-            for (int i = 0; i < 6; ++i) jtr[i] += gp[i] * f;
-            add_outer(jtj, 1.0, gp);
-            add_outer(meat, h_squared, gp);
         }
+        cost += block_dot(count, residuals, residuals);
+        for (int i = 0; i < 6; ++i) jtr[i] += block_dot(count, rows[i], residuals);
+        add_block_outer(count, rows, jtj);
+        if (!sampson) add_block_outer(count, weighted, meat);
     }
     memset(normal, 0, sizeof *normal);
     normal->cost = cost;
@@ -362,8 +431,8 @@ rssr_status rssr_estimate_workspace_size(size_t n, size_t *size) {
     return RSSR_OK;
 }
 
-/* The stages of a fit: the moment objective (lifted, NULL when not used) brings a start to
- * its minimum at O(1) cost per iteration; the raw samples (raw, when the method is not TAUBIN)
+/* The stages of a fit: the moment objective (lifted) brings a start to its minimum at O(1)
+ * cost per iteration; the raw samples (raw: NULL for the moments alone; not used by TAUBIN)
  * then give the method's own minimum. */
 typedef struct rssr_fit_stages {
     const rssr_estimate_options *options;
@@ -375,15 +444,15 @@ typedef struct rssr_fit_stages {
 static rssr_status fit_stages(const rssr_fit_stages *stages, rssr_transform *pose,
                               rssr_normal *normal, rssr_iteration *iteration) {
     const rssr_estimate_options *options = stages->options;
-    rssr_status fit = RSSR_OK;
-    iteration->iterations = 0;
-    if (stages->lifted) {
-        const rssr_geometry *g = &stages->lifted->geometry;
-        fit = rssr_least_squares(rssr_moment_evaluate, stages->lifted, options, stages->length,
-                                 exact_cost(g, stages->lifted->method, stages->lifted->count),
-                                 pose, normal, iteration);
-        if (options->method == RSSR_METHOD_TAUBIN || !stages->raw) return fit;
-    }
+    const rssr_moment_objective *lifted = stages->lifted;
+    rssr_status fit = rssr_least_squares(
+        rssr_moment_evaluate, lifted, options, stages->length,
+        exact_cost(&lifted->geometry, lifted->method, lifted->count), pose, normal, iteration);
+    if (fit == RSSR_OK &&
+        (iteration->stop == RSSR_STOP_COST || iteration->stop == RSSR_STOP_GRADIENT))
+        iteration->iterations += rssr_least_squares_polish(rssr_moment_evaluate, lifted, options,
+                                                           stages->length, pose, normal);
+    if (options->method == RSSR_METHOD_TAUBIN || !stages->raw) return fit;
     if (fit != RSSR_OK && fit != RSSR_ERR_NO_CONVERGENCE) return fit;
     const int moment_iterations = iteration->iterations;
     rssr_raw_objective *raw = stages->raw;
@@ -395,28 +464,35 @@ static rssr_status fit_stages(const rssr_fit_stages *stages, rssr_transform *pos
     return fit;
 }
 
-/* Above this ratio to the lifted bound (rssr_lifted_bound_ratio) a fit gets a second opinion;
+/* Above this ratio to the lifted bound (rssr_lifted_above_bound) a fit gets a second opinion;
  * the global minimum stays below it but for a few dozen samples (then the check costs O(1)). */
 #define SECOND_OPINION_RATIO 10.0
+/* A fit from the commanded pose keeps its basin unless the second opinion's cost is lower by
+ * this factor: on a short arc a rival basin can fit the noise about as well (at the FMU
+ * example's geometry, the first 60-200 samples of a loop: the true basin's algebraic cost up
+ * to 2.5 times the rival's), and there the commanded pose is the information that decides; a
+ * wrong basin reached from a commanded pose far off costs 1e6 times more. */
+#define SECOND_OPINION_GAIN 100.0
 
 /* The defence against a wrong basin (a commanded pose far off, or a start that missed the
  * right completion): when the fit lies far above the lifted bound, the guess-free start (the
  * whole span of the three smallest eigenvectors searched when the fit began there) is fitted
- * too, and the lower cost of the method wins; its O(n) stage runs only when the second start
- * already fits the moments better. */
+ * too, and the lower cost of the method wins (from a commanded pose: lower by
+ * SECOND_OPINION_GAIN); its O(n) stage runs only when the second start already fits the
+ * moments so much better. */
 static rssr_status second_opinion(const rssr_fit_stages *stages, const double sums[25],
                                   int guess_free, rssr_status fit, rssr_transform *pose,
                                   rssr_normal *normal, rssr_iteration *iteration) {
     const rssr_moment_objective *lifted = stages->lifted;
     const rssr_geometry *g = &lifted->geometry;
-    const double ratio = rssr_lifted_bound_ratio(g, sums, lifted->moment, pose);
     rssr_normal at_pose;
     rssr_moment_objective algebraic = *lifted;
     algebraic.method = RSSR_METHOD_ALGEBRAIC;
-    if (!(ratio > SECOND_OPINION_RATIO) ||
-        rssr_moment_evaluate(&algebraic, pose, &at_pose) != RSSR_OK ||
-        at_pose.cost <= exact_cost(g, RSSR_METHOD_ALGEBRAIC, lifted->count))
+    if (rssr_moment_evaluate(&algebraic, pose, &at_pose) != RSSR_OK ||
+        at_pose.cost <= exact_cost(g, RSSR_METHOD_ALGEBRAIC, lifted->count) ||
+        !rssr_lifted_above_bound(g, sums, lifted->moment, pose, SECOND_OPINION_RATIO))
         return fit;
+    const double gain = guess_free ? 1.0 : SECOND_OPINION_GAIN;
     rssr_transform other;
     rssr_data_problem problem;
     if (rssr_linear_start(g, sums, guess_free ? 3 : 1, &other, &problem) != RSSR_OK) return fit;
@@ -430,7 +506,7 @@ static rssr_status second_opinion(const rssr_fit_stages *stages, const double su
     rssr_normal other_algebraic;
     if ((other_fit != RSSR_OK && other_fit != RSSR_ERR_NO_CONVERGENCE) ||
         rssr_moment_evaluate(&algebraic, &other, &other_algebraic) != RSSR_OK ||
-        !(other_algebraic.cost < at_pose.cost))
+        !(other_algebraic.cost * gain < at_pose.cost))
         return fit;
     if (stages->raw && stages->options->method != RSSR_METHOD_TAUBIN) {
         const int moment_iterations = other_iteration.iterations;
@@ -442,7 +518,7 @@ static rssr_status second_opinion(const rssr_fit_stages *stages, const double su
         if (other_fit != RSSR_OK && other_fit != RSSR_ERR_NO_CONVERGENCE) return fit;
     }
     iteration->iterations += other_iteration.iterations;
-    if (!(other_normal.cost < normal->cost)) return fit;
+    if (!(other_normal.cost * gain < normal->cost)) return fit;
     iteration->stop = other_iteration.stop;
     *pose = other;
     *normal = other_normal;
@@ -475,26 +551,23 @@ rssr_status rssr_estimate_solve(const rssr_geometry *geometry, size_t n, const d
     report->solver = options->solver;
     report->start = options->start;
 
-    /* The moments serve the linear start, LINEAR and TAUBIN, and bring any start of SAMPSON to
-     * the algebraic minimum at O(1) cost per iteration, so that its O(n) passes start within
-     * about one standard deviation of their minimum. ALGEBRAIC from a guess is the paper's
-     * procedure on the raw samples. */
-    const int needs_moments = options->start == RSSR_START_LINEAR ||
-                              options->method != RSSR_METHOD_ALGEBRAIC;
+    /* The moments serve the linear start, LINEAR and TAUBIN, and bring any start to the
+     * algebraic minimum at O(1) cost per iteration (the paper's Gauss-Newton on the same sums,
+     * polished to rounding): SAMPSON's O(n) passes then start within about one standard
+     * deviation of their minimum, ALGEBRAIC's raw pass confirms it, and the batch and
+     * streaming algebraic estimates agree to rounding whatever the tolerances. */
     rssr_moments moments;
     rssr_moment_objective lifted;
     double sums[25];
-    if (needs_moments) {
-        rssr_moments_init(geometry, &moments);
-        if (trig) rssr_moments_add_trig(n, trig, &moments);
-        else rssr_moments_add(n, theta1, theta2, &moments);
-        rssr_moments_sums(&moments, sums);
-        lifted.geometry = *geometry;
-        lifted.count = moments.count;
-        lifted.method = options->method == RSSR_METHOD_TAUBIN ? RSSR_METHOD_TAUBIN
-                                                              : RSSR_METHOD_ALGEBRAIC;
-        rssr_lifted_moments(geometry, sums, lifted.moment, lifted.gradient);
-    }
+    rssr_moments_init(geometry, &moments);
+    if (trig) rssr_moments_add_trig(n, trig, &moments);
+    else rssr_moments_add(n, theta1, theta2, &moments);
+    rssr_moments_sums(&moments, sums);
+    lifted.geometry = *geometry;
+    lifted.count = moments.count;
+    lifted.method =
+        options->method == RSSR_METHOD_TAUBIN ? RSSR_METHOD_TAUBIN : RSSR_METHOD_ALGEBRAIC;
+    rssr_lifted_moments(geometry, sums, lifted.moment, lifted.gradient);
     rssr_transform pose = options->guess;
     const int guess_free =
         options->start == RSSR_START_LINEAR || options->method == RSSR_METHOD_LINEAR;
@@ -509,9 +582,9 @@ rssr_status rssr_estimate_solve(const rssr_geometry *geometry, size_t n, const d
     rssr_raw_objective raw = {geometry, n, theta1, theta2, NULL, RSSR_METHOD_SAMPSON, trig};
     rssr_status fit = RSSR_OK;
     if (options->method != RSSR_METHOD_LINEAR) {
-        const rssr_fit_stages stages = {options, length, needs_moments ? &lifted : NULL, &raw};
+        const rssr_fit_stages stages = {options, length, &lifted, &raw};
         fit = fit_stages(&stages, &pose, &normal, &iteration);
-        if ((fit == RSSR_OK || fit == RSSR_ERR_NO_CONVERGENCE) && needs_moments)
+        if (fit == RSSR_OK || fit == RSSR_ERR_NO_CONVERGENCE)
             fit = second_opinion(&stages, sums, guess_free, fit, &pose, &normal, &iteration);
     }
     if (fit != RSSR_OK && fit != RSSR_ERR_NO_CONVERGENCE) return fit;

@@ -79,6 +79,16 @@ rssr_status rssr_least_squares(rssr_objective objective, const void *context,
                                double exact_cost, rssr_transform *pose, rssr_normal *normal,
                                rssr_iteration *iteration);
 
+/* After rssr_least_squares stopped at the cost or gradient tolerance: Gauss-Newton steps
+ * while each is at most half the last, until one falls below options->step_tolerance (at
+ * most 8, each verified). For the moment objective, whose evaluation costs O(1): its minimum
+ * is then reached to rounding whatever the tolerances, so that the batch estimate that starts
+ * there and the streaming estimate agree to rounding, not to the tolerances. Returns the
+ * steps taken. */
+int rssr_least_squares_polish(rssr_objective objective, const void *context,
+                              const rssr_estimate_options *options, double length,
+                              rssr_transform *pose, rssr_normal *normal);
+
 /* The residuals over raw samples (context of rssr_raw_evaluate). */
 typedef struct rssr_raw_objective {
     const rssr_geometry *geometry;
@@ -120,12 +130,12 @@ double rssr_mirror_side(const rssr_geometry *g, const rssr_transform *pose);
 rssr_status rssr_linear_start(const rssr_geometry *g, const double harmonics[25], int min_span,
                               rssr_transform *pose, rssr_data_problem *problem);
 
-/* How far the algebraic cost of a pose lies above the lifted bound lambda_1 |scale u|^2 (the
- * best any point of the 9-dimensional lifted space can do): about 1 at the global minimum
- * (up to 10 seen with 8000-step encoders, more with a few dozen samples), orders of magnitude
- * more in a wrong basin. */
-double rssr_lifted_bound_ratio(const rssr_geometry *g, const double harmonics[25],
-                               const double moment[81], const rssr_transform *pose);
+/* 1 when the algebraic cost of a pose lies more than factor times above the lifted bound
+ * lambda_1 |scale u|^2 (the best any point of the 9-dimensional lifted space can do): the
+ * global minimum lies within a few per cent of it with hundreds of samples (up to 10 seen with
+ * 8000-step encoders, more with a few dozen samples), a wrong basin orders of magnitude above. */
+int rssr_lifted_above_bound(const rssr_geometry *g, const double harmonics[25],
+                            const double moment[81], const rssr_transform *pose, double factor);
 
 /* 1 when a second lifted direction fits the samples almost as well as the best (a short arc):
  * another pose, not the mirror, may then fit them within noise, and a guess-free estimate is

@@ -296,17 +296,26 @@ int rssr_linear_ambiguous(const double harmonics[25]) {
     return values[1] <= AMBIGUOUS_RATIO * fmax(values[0], 1e-15 * values[8]);
 }
 
-double rssr_lifted_bound_ratio(const rssr_geometry *g, const double harmonics[25],
-                               const double moment[81], const rssr_transform *pose) {
-    double unit_moment[81], values[9], vectors[81], scale[9], lifted[9];
+int rssr_lifted_above_bound(const rssr_geometry *g, const double harmonics[25],
+                            const double moment[81], const rssr_transform *pose, double factor) {
+    double unit_moment[81], scale[9], lifted[9];
     unit_moments(harmonics, unit_moment, NULL);
-    rssr_sym_eigen(9, unit_moment, values, vectors);
     rssr_lifted_scale(g, scale);
     rssr_lifted_params(g, pose, lifted, NULL);
-    double norm = 0.0;
-    for (int i = 0; i < 9; ++i) norm += scale[i] * lifted[i] * scale[i] * lifted[i];
-    const double bound = fmax(values[0], 1e-15 * values[8]) * norm;
-    return bound > 0.0 ? quadratic_form(moment, lifted) / bound : INFINITY;
+    double norm = 0.0, trace = 0.0;
+    for (int i = 0; i < 9; ++i) {
+        norm += scale[i] * lifted[i] * scale[i] * lifted[i];
+        trace += unit_moment[10 * i];
+    }
+    /* cost > factor lambda_1 norm  <=>  M - mu I is not positive definite, mu = cost / (factor
+     * norm): a Cholesky factorisation instead of the eigenvalues (a tenth of the cost). The
+     * bound is floored at 1e-15 of the largest eigenvalue (its rounding level). */
+    const double mu = quadratic_form(moment, lifted) / (factor * norm);
+    if (!(mu > 1e-15 * trace)) return 0;
+    for (int i = 0; i < 9; ++i) unit_moment[10 * i] -= mu;
+    const double zero[9] = {0};
+    double ignored[9];
+    return !rssr_cholesky_solve(9, unit_moment, zero, ignored);
 }
 
 rssr_status rssr_linear_start(const rssr_geometry *g, const double harmonics[25], int min_span,

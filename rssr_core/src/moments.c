@@ -22,28 +22,44 @@ void rssr_trig_fill(size_t n, const double theta1[], const double theta2[], doub
     }
 }
 
-/* Adds one sample's harmonic products to compensated (Neumaier) sums: the algebraic
- * objective's gradient is a small difference of these sums, so their rounding would limit the
- * moment form's accuracy to about sqrt(n) eps n. */
-static inline void accumulate(double c1, double s1, double c2, double s2, double h[25],
-                              double low[25]) {
-    double f1[RSSR_HARMONICS], f2[RSSR_HARMONICS];
-    rssr_harmonic_basis(c1, s1, f1);
-    rssr_harmonic_basis(c2, s2, f2);
-    for (int p = 0; p < RSSR_HARMONICS; ++p)
-        for (int q = 0; q < RSSR_HARMONICS; ++q) {
-            const double x = f1[p] * f2[q], s = h[5 * p + q], t = s + x;
-            low[5 * p + q] += fabs(s) >= fabs(x) ? (s - t) + x : (x - t) + s;
-            h[5 * p + q] = t;
+/* Samples summed plainly before their block sum joins the compensated totals. */
+#define MOMENT_BLOCK 32
+
+/* Adds block[] to compensated (Neumaier) sums: the algebraic objective's gradient is a small
+ * difference of these sums, so plain summation over all samples would limit the moment form's
+ * accuracy to about sqrt(n) eps n. A plain sum over a block of MOMENT_BLOCK samples errs by
+ * a few ulps of the block's magnitude (32 terms), less than the totals' own rounding to
+ * doubles in rssr_moments_sums; the plain loop is what the compiler vectorizes. */
+static void add_compensated(const double block[25], double h[25], double low[25]) {
+    for (int k = 0; k < 25; ++k) {
+        const double s = h[k], x = block[k], t = s + x;
+        low[k] += fabs(s) >= fabs(x) ? (s - t) + x : (x - t) + s;
+        h[k] = t;
+    }
+}
+
+/* Accumulates n samples given by their cosines and sines in the workspace layout
+ * (c1, s1, c2, s2 per sample), MOMENT_BLOCK at a time. */
+static void accumulate_trig(size_t n, const double trig[], double h[25], double low[25]) {
+    for (size_t start = 0; start < n; start += MOMENT_BLOCK) {
+        const size_t end = n - start < MOMENT_BLOCK ? n : start + MOMENT_BLOCK;
+        double block[25] = {0};
+        for (size_t k = start; k < end; ++k) {
+            double f1[RSSR_HARMONICS], f2[RSSR_HARMONICS];
+            rssr_harmonic_basis(trig[4 * k], trig[4 * k + 1], f1);
+            rssr_harmonic_basis(trig[4 * k + 2], trig[4 * k + 3], f2);
+            for (int p = 0; p < RSSR_HARMONICS; ++p)
+                for (int q = 0; q < RSSR_HARMONICS; ++q) block[5 * p + q] += f1[p] * f2[q];
         }
+        add_compensated(block, h, low);
+    }
 }
 
 void rssr_moments_add_trig(size_t n, const double trig[], rssr_moments *moments) {
     double h[25], low[25];
     memcpy(h, moments->harmonics, sizeof h);
     memcpy(low, moments->compensation, sizeof low);
-    for (size_t k = 0; k < n; ++k)
-        accumulate(trig[4 * k], trig[4 * k + 1], trig[4 * k + 2], trig[4 * k + 3], h, low);
+    accumulate_trig(n, trig, h, low);
     memcpy(moments->harmonics, h, sizeof h);
     memcpy(moments->compensation, low, sizeof low);
     moments->count = h[0] + low[0];
@@ -62,9 +78,13 @@ rssr_status rssr_moments_add(size_t n, const double theta1[], const double theta
         moments->first[1] = theta2[0];
     }
     int varied = moments->varied;
-    for (size_t i = 0; i < n; ++i) {
-        accumulate(cos(theta1[i]), sin(theta1[i]), cos(theta2[i]), sin(theta2[i]), h, low);
-        varied |= theta1[i] != moments->first[0] || theta2[i] != moments->first[1];
+    double trig[4 * MOMENT_BLOCK];
+    for (size_t start = 0; start < n; start += MOMENT_BLOCK) {
+        const size_t count = n - start < MOMENT_BLOCK ? n - start : MOMENT_BLOCK;
+        rssr_trig_fill(count, theta1 + start, theta2 + start, trig);
+        for (size_t k = start; k < start + count; ++k)
+            varied |= theta1[k] != moments->first[0] || theta2[k] != moments->first[1];
+        accumulate_trig(count, trig, h, low);
     }
     memcpy(moments->harmonics, h, sizeof h);
     memcpy(moments->compensation, low, sizeof low);

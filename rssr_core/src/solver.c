@@ -141,3 +141,43 @@ rssr_status rssr_least_squares(rssr_objective objective, const void *context,
     *normal = current;
     return iteration->stop == RSSR_STOP_MAX_ITERATIONS ? RSSR_ERR_NO_CONVERGENCE : RSSR_OK;
 }
+
+/* Polishing steps after a stop at the tolerances, for objectives whose evaluation costs O(1):
+ * at most this many, each at most half the previous one. */
+#define POLISH_STEPS 8
+
+int rssr_least_squares_polish(rssr_objective objective, const void *context,
+                              const rssr_estimate_options *options, double length,
+                              rssr_transform *pose, rssr_normal *normal) {
+    /* rssr_least_squares took its last, small step without evaluating there. */
+    rssr_normal here;
+    if (objective(context, pose, &here) != RSSR_OK) return 0;
+    *normal = here;
+    double previous = INFINITY;
+    int k = 0;
+    for (; k < POLISH_STEPS; ++k) {
+        double delta[6];
+        damped_step(normal, 0.0, delta);
+        const double step_norm = sqrt((delta[0] * delta[0] + delta[1] * delta[1] +
+                                       delta[2] * delta[2]) / (length * length) +
+                                      delta[3] * delta[3] + delta[4] * delta[4] +
+                                      delta[5] * delta[5]);
+        /* Steps that stop shrinking are rounding, not convergence. */
+        if (!(step_norm <= 0.5 * previous) || !(predicted_decrease(normal, delta) > 0.0)) break;
+        rssr_transform step, moved;
+        rssr_normal trial;
+        if (rssr_transform_exp(delta, &step) != RSSR_OK ||
+            rssr_transform_compose(pose, &step, &moved) != RSSR_OK ||
+            objective(context, &moved, &trial) != RSSR_OK ||
+            !(trial.cost <= normal->cost + normal->cost_noise))
+            break;
+        *pose = moved;
+        *normal = trial;
+        previous = step_norm;
+        if (step_norm <= options->step_tolerance) {
+            ++k;
+            break;
+        }
+    }
+    return k;
+}

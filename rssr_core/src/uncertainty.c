@@ -326,8 +326,11 @@ double rssr_effective_samples(const rssr_geometry *g, const rssr_transform *pose
         const double m0 = r[0] * d0 + r[3] * d1 + r[6] * d2;
         const double m1 = r[1] * d0 + r[4] * d1 + r[7] * d2;
         const double h[2] = {2.0 * (-d0 * sy + d1 * sx), -2.0 * (-m0 * p1 + m1 * p0)};
-        const double norm = hypot(h[0], h[1]);
-        const double a1 = norm > 0.0 ? h[0] / norm : 0.0, a2 = norm > 0.0 ? h[1] / norm : 0.0;
+        /* sqrt, several times cheaper than hypot: |h| = O(L |S1 - S2|) overflows its square
+         * only beyond 1e154 m^2, far past any pose an estimate can be trusted at */
+        const double norm = sqrt(h[0] * h[0] + h[1] * h[1]);
+        const double inverse = norm > 0.0 ? 1.0 / norm : 0.0;
+        const double a1 = h[0] * inverse, a2 = h[1] * inverse;
         if (previous < n && theta1[k] != theta1[previous]) {
             clustered += run1 * run1;
             run1 = 0.0;

@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 import rssr_core as rc
@@ -32,8 +32,18 @@ def linkages(draw: st.DrawFn) -> tuple[rc.Geometry, rc.Pose]:
     return geometry, pose
 
 
+# A tangent solution (the double root at a joint limit) is reported while |c| exceeds
+# hypot(a, b) by at most 64 ulps of the scale (RSSR_JOINT_TOLERANCE_ULPS, joint_equation.h):
+# the residual can reach that, plus the rounding of the closure itself.
+CLOSURE_BOUND = (64 + 8) * np.finfo(float).eps
+
+
 @settings(max_examples=200, deadline=None)
 @given(linkages(), st.integers(0, 1))
+# Found by hypothesis: l1 = l2 + l3 with the circles' centres 1.6e-14 m apart, every theta1 a
+# joint limit; the tangent solutions left residuals of 47 ulps of the scale, above the test's
+# former bound of 45 ulps (1e-14).
+@example((rc.Geometry(1.0, 0.5, 0.5), rc.Pose.from_params(1.58423412e-14, 0, 0, 0, 0, 0)), 0)
 def test_solutions_close_the_linkage(linkage: tuple[rc.Geometry, rc.Pose], branch: int) -> None:
     geometry, pose = linkage
     scale = geometry.l1**2 + geometry.l2**2 + geometry.l3**2 + float(pose.translation @ pose.translation)
@@ -46,7 +56,7 @@ def test_solutions_close_the_linkage(linkage: tuple[rc.Geometry, rc.Pose], branc
             continue
         ok = result.valid
         t1, t2 = (driven[ok], result.theta[ok]) if first else (result.theta[ok], driven[ok])
-        assert np.all(np.abs(rc.closure(geometry, pose, t1, t2)) <= 1e-14 * scale)
+        assert np.all(np.abs(rc.closure(geometry, pose, t1, t2)) <= CLOSURE_BOUND * scale)
         assert np.all((result.theta[ok] > -math.pi) & (result.theta[ok] <= math.pi))
 
 

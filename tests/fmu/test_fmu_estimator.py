@@ -115,7 +115,11 @@ def test_sliding_window_equals_core_blocks(fmu_dir, tmp_path, sweep, version):
         accumulator = rc.MomentAccumulator(geometry)
         for start in range(first, n, block):
             part = rc.MomentAccumulator(geometry)
-            part.add(theta1[start:min(start + block, n)], theta2[start:min(start + block, n)])
+            # one sample per add, as the FMU adds them (a block sums 32 at a time, rounded
+            # differently: the estimates would agree to 2e-12, not to 1e-12)
+            end = min(start + block, n)
+            for a, b in zip(theta1[start:end], theta2[start:end]):
+                part.add(a, b)
             accumulator.merge(part)
         assert accumulator.count >= min(n, window)
         assert_equals_core(rows[k], accumulator, guess=commanded)

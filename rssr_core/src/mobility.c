@@ -386,6 +386,27 @@ static void reject_outer_ends(const rssr_joint_equation *eq, rssr_interval *inte
     }
 }
 
+/* Merges the two intervals when they overlap by more than a point (touching at a double
+ * root is two intervals): a sliver recovered around a critical point can span both intervals
+ * of D's zeros (found by fuzz_mobility with two links 1000 times shorter than the third: the
+ * sliver [1.57061, 1.57098] over [1.57076, 1.57080] and [1.57080, 1.57099]), and merging it
+ * into the first left the second inside it. A union of a whole turn or more is left alone. */
+static void merge_overlapping(joint_range *range) {
+    if (range->n_intervals != 2) return;
+    rssr_interval *a = &range->intervals[0];
+    const rssr_interval *b = &range->intervals[1];
+    const double width_a = a->hi - a->lo, width_b = b->hi - b->lo;
+    const int b_in_a = past_lo(b->lo, a) < width_a, a_in_b = past_lo(a->lo, b) < width_b;
+    if (!b_in_a && !a_in_b) return;
+    const double start = a->lo + remainder(b->lo - a->lo, RSSR_TWO_PI);
+    const double union_lo = fmin(a->lo, start), union_hi = fmax(a->hi, start + width_b);
+    if (union_hi - union_lo >= RSSR_TWO_PI) return;
+    a->lo = union_lo;
+    a->hi = union_hi;
+    range->intervals[1].lo = range->intervals[1].hi = 0.0;
+    range->n_intervals = 1;
+}
+
 /* Stretches too narrow for D's rounding. D is formed from products of the equation's
  * coefficients, so its rounding is eps times the square of the problem's scale, while the
  * solver resolves |c| - rho to eps times the scale: when crank 2 and the rod are tiny against
@@ -424,6 +445,7 @@ static void recover_stretches(const rssr_joint_equation *eq, const radicand_zero
                 }
                 merged = 1;
             }
+            if (merged) merge_overlapping(range);
             if (merged || range->n_intervals == 2) continue;
             range->intervals[range->n_intervals].lo = lo;
             range->intervals[range->n_intervals++].hi = hi;

@@ -223,6 +223,31 @@ static void test_mirror_plane_completion(void) {
     }
 }
 
+/* fuzz_mobility (hour-long run): two links 1000 times shorter than the third. The zeros of
+ * the radicand gave two intervals of theta1 touching at a double root; a sliver recovered
+ * around a critical point spanned both, was merged into the first only, and left the second
+ * inside it: overlapping intervals, which the header rules out. */
+static void test_sliver_spanning_both_intervals(void) {
+    rssr_geometry g;
+    CHECK_STATUS(rssr_geometry_init(1.0, 0.0010000000290892785, 0.001, &g), RSSR_OK);
+    g.offset1 = 9.0949470177292824e-13;
+    g.offset2 = 5.8673322200775146e-08;
+    const double rows[12] = {
+        -0.092346485170822418, -2.0618130643447482e-15, -0.99572693379088384, 0.0,
+        -0.013129493167156468, 0.99991306307067851,     0.0012176657122682604, 1.0,
+        0.99564036834881731,   0.013185837122202069,    -0.092338456850968059, 0.0};
+    rssr_transform t;
+    transform_from_rows(rows, &t);
+    rssr_mobility m;
+    CHECK_STATUS(rssr_mobility_analyze(&g, &t, &m), RSSR_OK);
+    CHECK(m.n_intervals1 >= 1 && m.n_intervals1 <= 2);
+    if (m.n_intervals1 == 2) {
+        CHECK(m.theta1[0].hi <= m.theta1[1].lo);
+        CHECK(m.theta1[1].hi <= m.theta1[0].lo + 2.0 * PI);
+    }
+    for (int i = 0; i < m.n_intervals1; ++i) CHECK(m.theta1[i].lo < m.theta1[i].hi);
+}
+
 int main(void) {
     test_overflowing_scale();
     test_touching_zeros_pi_apart();
@@ -231,5 +256,6 @@ int main(void) {
     test_log_small_rotation();
     test_params_near_gimbal_lock();
     test_mirror_plane_completion();
+    test_sliver_spanning_both_intervals();
     return check_summary("test_fuzz_regressions");
 }

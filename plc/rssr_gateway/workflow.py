@@ -95,8 +95,11 @@ class RequestFields:
                 "continuous_period": self.continuous_period}
 
 
-class _Superseded(Exception):
-    """Raised into a running activity that a newer request replaces (its result is stored only)."""
+@dataclass
+class _RecordOfRequest:
+    """The store record of a running request, once created (0 before)."""
+
+    id: int = 0
 
 
 class Gateway:
@@ -302,8 +305,37 @@ class Gateway:
     async def _run_request(self, fields: RequestFields,
                            previous: asyncio.Task[None] | None) -> None:
         if previous is not None:
+            # a request ends itself, an unexpected failure included (below): only its
+            # cancellation comes out of it
             with contextlib.suppress(asyncio.CancelledError):
                 await previous
+        record = _RecordOfRequest()
+        try:
+            await self._measure(fields, record)
+        except Exception as exc:  # a bug or an unforeseen error; CancelledError passes
+            await self._end_unexpectedly(fields, record.id, exc)
+
+    async def _end_unexpectedly(self, fields: RequestFields, record_id: int,
+                                exc: Exception) -> None:
+        """End a request that raised: logged with its traceback, its record (if it has one yet)
+        stored as failed, ESTIMATION_FAILED published unless a newer request took over."""
+        log.error("request failed unexpectedly", exc_info=exc, extra={"fields": {
+            "request": fields.request, "record": record_id, "error": type(exc).__name__}})
+        superseded = self._take_superseded()
+        outcome = Outcome(ResultCode.ESTIMATION_FAILED, f"unexpected {type(exc).__name__}: {exc}",
+                          diagnostics={"error": type(exc).__name__})
+        if record_id:
+            try:
+                stored = await self._store_result(record_id, outcome, 0, "failed", outcome.reason)
+            except Exception:  # the store is what failed: the registers still end the request
+                log.exception("the failed request could not be stored")
+                stored = False
+            if not stored:
+                outcome = Outcome(ResultCode.STORE_FAILED, "result not stored")
+        if not superseded:
+            self._finish_publish(fields, record_id, outcome)
+
+    async def _measure(self, fields: RequestFields, record: _RecordOfRequest) -> None:
         mode = Mode(fields.mode)
         self._busy = mode == Mode.SINGLE
         self._continuous = mode == Mode.CONTINUOUS
@@ -342,6 +374,7 @@ class Gateway:
             self._store_failed(exc)
             self._finish_publish(fields, 0, Outcome(ResultCode.STORE_FAILED, str(exc)))
             return
+        record.id = record_id
         if refusal is not None or prior is None:
             outcome = refusal or Outcome(ResultCode.ESTIMATION_FAILED, "no prior")
             if await self._store_result(record_id, outcome, 0, "failed", outcome.reason):
@@ -441,6 +474,13 @@ class Gateway:
     async def _flush(self, record_id: int, first_index: int, pending: list[AnglePair]) -> None:
         await asyncio.to_thread(self.store.append_samples, record_id, first_index, list(pending))
 
+    def _take_superseded(self) -> bool:
+        """Whether a newer request replaced the running one (then it publishes nothing more)."""
+        task = asyncio.current_task()
+        superseded = task in self._superseded
+        self._superseded.discard(task)  # type: ignore[arg-type]
+        return superseded
+
     async def _abort(self, fields: RequestFields, record_id: int, n_samples: int,
                      coverage: float, streamed_ok: bool = False) -> None:
         """Store a cancelled activity; publish ABORTED unless a newer request took over.
@@ -448,9 +488,7 @@ class Gateway:
         A continuous run that has published estimates ends normally when it is stopped: its
         record is 'done' and keeps its last result.
         """
-        task = asyncio.current_task()
-        superseded = task in self._superseded
-        self._superseded.discard(task)  # type: ignore[arg-type]
+        superseded = self._take_superseded()
         reason = "stopped or superseded by a newer request" if superseded else "gateway shutdown"
         outcome = Outcome(ResultCode.ABORTED, reason, coverage=coverage)
         if streamed_ok:

@@ -4,6 +4,7 @@ Modbus TCP on 127.0.0.1 like a PLC would."""
 
 from __future__ import annotations
 
+import logging
 import math
 import time
 from collections.abc import Callable, Iterator
@@ -29,7 +30,8 @@ class Cell:
     """A gateway on the simulated cell, served on a free port, with a PLC-like client."""
 
     def __init__(self, tmp_path: Path, measurement: dict[str, Any] | None = None,
-                 gateway: dict[str, Any] | None = None, sweep_period: float = 2.0) -> None:
+                 gateway: dict[str, Any] | None = None, sweep_period: float = 2.0,
+                 store_class: type[RecordStore] = RecordStore) -> None:
         self.store_path = tmp_path / "records.sqlite3"
         self.config = cfg.parse({
             "modbus": {"port": 0},
@@ -39,6 +41,7 @@ class Cell:
             "gateway": {"plc_heartbeat_timeout": 0.0, **(gateway or {})},
         })
         self.sweep_period = sweep_period
+        self.store_class = store_class
         self.loop = LoopThread()
         self._start()
 
@@ -46,7 +49,7 @@ class Cell:
         # 500 Hz SYNC keeps the Python virtual bus on time on a loaded 2-core CI machine
         self.source = self.loop.run(simulated_source, self.config, TRUE_POSE,
                                     {"sweep_period": self.sweep_period, "sync_period": 0.002})
-        self.store = RecordStore(self.store_path)
+        self.store = self.store_class(self.store_path)
         self.gateway = self.loop.run(Gateway, self.config, self.source, self.store)
         self.port = self.loop.call(self.gateway.start())
         self.client = ModbusTcpClient("127.0.0.1", port=self.port, timeout=3, retries=1)
@@ -330,3 +333,44 @@ def test_a_measurement_uses_only_readings_taken_after_its_request(cell: Cell) ->
     samples = cell.store.samples(done["ST_RECORD_ID"])
     assert len(samples["t"]) > 0
     assert float(np.min(samples["t"])) >= requested
+
+
+class StoreFailingOnce(RecordStore):
+    """A real record store whose first sample flush raises an error the workflow does not
+    expect (not a StoreError): a bug below the workflow, as it would surface there."""
+
+    def __init__(self, path: Path) -> None:
+        super().__init__(path)
+        self.failed = False
+
+    def append_samples(self, measurement_id: int, first_index: int, pairs: Any) -> None:
+        if not self.failed:
+            self.failed = True
+            raise RuntimeError("injected failure of a sample flush")
+        super().append_samples(measurement_id, first_index, pairs)
+
+
+def test_an_unexpected_failure_ends_its_request_and_not_the_next(
+        tmp_path: Path, caplog: pytest.LogCaptureFixture) -> None:
+    cell = Cell(tmp_path, store_class=StoreFailingOnce)
+    try:
+        with caplog.at_level(logging.ERROR, logger="rssr_gateway"):
+            cell.write(command_words(1, Mode.SINGLE))
+            failed = cell.wait_result(1)
+        assert failed["ST_RESULT"] == ResultCode.ESTIMATION_FAILED
+        assert failed["ST_STATUS"] & StatusBit.ERROR
+        assert not failed["ST_STATUS"] & (StatusBit.BUSY | StatusBit.POSE_VALID)
+        record = cell.store.record(failed["ST_RECORD_ID"])
+        assert record.state == "failed" and record.request == 1
+        assert record.results[-1].code == ResultCode.ESTIMATION_FAILED
+        assert "RuntimeError: injected failure" in record.results[-1].diagnostics["reason"]
+        logged = [r for r in caplog.records if r.getMessage() == "request failed unexpectedly"]
+        assert logged and logged[0].exc_info is not None
+        assert logged[0].exc_info[0] is RuntimeError
+
+        cell.write(command_words(2, Mode.SINGLE))
+        done = cell.wait_result(2)
+        assert done["ST_RESULT"] == ResultCode.OK and done["ST_STATUS"] & StatusBit.DONE
+        assert cell.store.record(done["ST_RECORD_ID"]).state == "done"
+    finally:
+        cell.close()

@@ -14,7 +14,7 @@ TYPE E_RssrError :
     SINGULAR := 7,  (* gateway: The samples do not determine all six coordinates (rank < 6). *)
     NO_CONVERGENCE := 8,  (* gateway: The estimator did not converge. *)
     NOT_ASSEMBLABLE := 9,  (* gateway: The commanded pose cannot be assembled with this geometry. *)
-    ESTIMATION_FAILED := 10,  (* gateway: The estimator rejected the samples (see the record's diagnostics). *)
+    ESTIMATION_FAILED := 10,  (* gateway: The estimator rejected the samples, or the request failed unexpectedly (the gateway logs the traceback); see the record's diagnostics. *)
     STORE_FAILED := 11,  (* gateway: The record could not be stored; nothing is published without a stored record. *)
     ENCODER1_LOST := 101,  (* gateway: No PDO and no heartbeat from encoder 1 within the watchdog time. *)
     ENCODER2_LOST := 102,  (* gateway: No PDO and no heartbeat from encoder 2 within the watchdog time. *)

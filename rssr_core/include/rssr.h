@@ -448,8 +448,12 @@ typedef struct rssr_estimate_options {
                                    units of l1 + l2 + l3 (rotations in rad), from the 6x6
                                    normal matrix (reliable up to about 1e7) */
     double branch_gap_limit;    /* in units of sigma_theta, default 6 */
-    int robust;                 /* 1: reject outliers (encoder glitches, stale pairs); needs the
-                                   rejected array */
+    int robust;                 /* 1: reject outliers (encoder glitches, stale pairs): residuals
+                                   beyond reject_threshold, and samples on the other branch
+                                   than both neighbours in acquisition order; rejection starts
+                                   at the guess, or without one at a least-median-of-squares
+                                   linear start (deterministic subsets). Needs the rejected
+                                   array */
     double reject_threshold;    /* in robust standard deviations of the angle residual,
                                    default 5 */
     double u;                   /* m/rad for sigma_pos and k_pos (Eq. 28), default 1 */

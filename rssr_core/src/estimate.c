@@ -308,21 +308,124 @@ static double robust_scale(const rssr_raw_objective *o, const rssr_transform *po
     return *worst;
 }
 
-/* Marks samples whose angle residual exceeds threshold; returns how many marks changed. */
+/* The branch a sample lies on, per joint: the sign of df/dtheta1 and of df/dtheta2 where it
+ * exceeds 5 % of |grad_theta f| (as rssr_raw_evaluate counts them), else 0. */
+typedef struct branch_signs {
+    int s1, s2;
+} branch_signs;
+
+static branch_signs signs_at(const rssr_raw_objective *o, const rssr_transform *pose, size_t k) {
+    double f, gt[2];
+    rssr_closure_eval(o->geometry, pose, 1, o->theta1 + k, o->theta2 + k, &f, gt, NULL);
+    const double margin = 0.0025 * (gt[0] * gt[0] + gt[1] * gt[1]);
+    const branch_signs signs = {gt[0] * gt[0] > margin ? (gt[0] > 0.0 ? 1 : -1) : 0,
+                                gt[1] * gt[1] > margin ? (gt[1] > 0.0 ? 1 : -1) : 0};
+    return signs;
+}
+
+/* 1 when the middle of three consecutive samples lies on the other branch of a joint than the
+ * two around it, which agree. */
+static int isolated_flip(branch_signs before, branch_signs middle, branch_signs after) {
+    return (before.s1 != 0 && before.s1 == after.s1 && middle.s1 == -before.s1) ||
+           (before.s2 != 0 && before.s2 == after.s2 && middle.s2 == -before.s2);
+}
+
+/* Working bits of rejected[] during a round of marking; the caller sees only 0 and 1. */
+#define MARK_FINAL 1u
+#define MARK_RESIDUAL 2u
+#define MARK_STRAY 4u
+/* Above this share of samples, isolated branch flips mean samples not in acquisition order,
+ * not strays. */
+#define STRAY_SHARE_LIMIT 0.1
+
+/* Marks the outliers at a pose; returns how many marks changed. An outlier is a sample whose
+ * angle residual exceeds threshold, or a stray: a sample on the other branch of the locus than
+ * its neighbours in acquisition order. A device changes branch only at a turning point, and
+ * stays there for many samples; a glitch that lands near the other branch fits the locus, and
+ * one such sample in a one-branch sweep carries so much leverage that it moved the estimate by
+ * up to 160 sigma (5 % uniform glitches in theta2: about 1 sweep in 20). */
 static size_t mark_outliers(const rssr_raw_objective *o, const rssr_transform *pose, double threshold,
                             uint8_t rejected[], size_t *n_rejected) {
-    size_t changed = 0;
-    *n_rejected = 0;
     double f[1], gt[2];
     for (size_t k = 0; k < o->n; ++k) {
         rssr_closure_eval(o->geometry, pose, 1, o->theta1 + k, o->theta2 + k, f, gt, NULL);
-        const double hn = hypot(gt[0], gt[1]);
-        const uint8_t out = !(hn > 0.0 && fabs(f[0]) <= threshold * hn);
-        changed += out != rejected[k];
-        rejected[k] = out;
+        const double hn = sqrt(gt[0] * gt[0] + gt[1] * gt[1]);
+        const unsigned out = !(hn > 0.0 && fabs(f[0]) <= threshold * hn);
+        rejected[k] = (uint8_t)((rejected[k] & MARK_FINAL) | (out ? MARK_RESIDUAL : 0u));
+    }
+    /* strays among the residual inliers, by a window of three consecutive ones */
+    size_t strays = 0, window[3] = {0, 0, 0}, filled = 0;
+    branch_signs signs[3] = {{0, 0}, {0, 0}, {0, 0}};
+    for (size_t k = 0; k < o->n; ++k) {
+        if (rejected[k] & MARK_RESIDUAL) continue;
+        window[0] = window[1];
+        window[1] = window[2];
+        window[2] = k;
+        signs[0] = signs[1];
+        signs[1] = signs[2];
+        signs[2] = signs_at(o, pose, k);
+        if (++filled < 3) continue;
+        if (isolated_flip(signs[0], signs[1], signs[2])) {
+            rejected[window[1]] |= MARK_STRAY;
+            ++strays;
+        }
+    }
+    const int use_strays = (double)strays <= STRAY_SHARE_LIMIT * (double)o->n;
+    size_t changed = 0;
+    *n_rejected = 0;
+    for (size_t k = 0; k < o->n; ++k) {
+        const unsigned out =
+            (rejected[k] & MARK_RESIDUAL) || (use_strays && (rejected[k] & MARK_STRAY));
+        changed += out != (rejected[k] & MARK_FINAL);
+        rejected[k] = (uint8_t)out;
         *n_rejected += out;
     }
     return changed;
+}
+
+/* The robust guess-free start: the lifted linear start from random subsets of the samples,
+ * keeping the one whose median angle residual over all samples is least (least median of
+ * squares, which tolerates up to half the samples being outliers). The plain linear start
+ * fits every sample, and 5 % glitches pulled it into wrong basins: a guess-free robust
+ * estimate was right for 83 of 193 one-branch sweeps, wrong with status OK for 27.
+ * ROBUST_SUBSET samples per subset: with 5 % outliers one subset in two is clean, so
+ * ROBUST_SUBSETS of them miss a clean one with probability 1e-7. The subsets are drawn from
+ * a generator seeded by n: the estimate is reproducible. */
+#define ROBUST_SUBSET 12
+#define ROBUST_SUBSETS 24
+
+static int robust_linear_start(const rssr_raw_objective *o, rssr_transform *pose) {
+    rssr_rng rng;
+    rssr_rng_seed((uint64_t)o->n, &rng);
+    double best = INFINITY;
+    for (int subset = 0; subset < ROBUST_SUBSETS; ++subset) {
+        rssr_moments moments;
+        rssr_moments_init(o->geometry, &moments);
+        size_t picked[ROBUST_SUBSET];
+        for (int i = 0; i < ROBUST_SUBSET; ++i) {
+            size_t k;
+            int fresh;
+            do { /* distinct indices: n >= MIN_SAMPLES > a few, and ROBUST_SUBSET is small */
+                k = (size_t)(rssr_rng_next(&rng) % o->n);
+                fresh = 1;
+                for (int j = 0; j < i; ++j) fresh &= picked[j] != k;
+            } while (!fresh && (size_t)i < o->n);
+            picked[i] = k;
+            rssr_moments_add(1, o->theta1 + k, o->theta2 + k, &moments);
+        }
+        double sums[25];
+        rssr_moments_sums(&moments, sums);
+        rssr_transform candidate;
+        rssr_data_problem problem;
+        if (rssr_linear_start(o->geometry, sums, 1, &candidate, &problem) != RSSR_OK) continue;
+        double worst;
+        const double median = robust_scale(o, &candidate, &worst);
+        if (median < best) {
+            best = median;
+            *pose = candidate;
+        }
+    }
+    return best < INFINITY;
 }
 
 /* Chooses between a pose and its mirror by the options; returns 1 when the mirror wins. */
@@ -475,14 +578,16 @@ static rssr_status fit_stages(const rssr_fit_stages *stages, rssr_transform *pos
 #define SECOND_OPINION_GAIN 100.0
 
 /* The defence against a wrong basin (a commanded pose far off, or a start that missed the
- * right completion): when the fit lies far above the lifted bound, the guess-free start (the
+ * right completion): when the fit lies `trigger` times above the lifted bound (normally
+ * SECOND_OPINION_RATIO), the guess-free start (the
  * whole span of the three smallest eigenvectors searched when the fit began there) is fitted
  * too, and the lower cost of the method wins (from a commanded pose: lower by
  * SECOND_OPINION_GAIN); its O(n) stage runs only when the second start already fits the
  * moments so much better. */
 static rssr_status second_opinion(const rssr_fit_stages *stages, const double sums[25],
-                                  int guess_free, rssr_status fit, rssr_transform *pose,
-                                  rssr_normal *normal, rssr_iteration *iteration) {
+                                  int guess_free, double trigger, rssr_status fit,
+                                  rssr_transform *pose, rssr_normal *normal,
+                                  rssr_iteration *iteration) {
     const rssr_moment_objective *lifted = stages->lifted;
     const rssr_geometry *g = &lifted->geometry;
     rssr_normal at_pose;
@@ -490,7 +595,7 @@ static rssr_status second_opinion(const rssr_fit_stages *stages, const double su
     algebraic.method = RSSR_METHOD_ALGEBRAIC;
     if (rssr_moment_evaluate(&algebraic, pose, &at_pose) != RSSR_OK ||
         at_pose.cost <= exact_cost(g, RSSR_METHOD_ALGEBRAIC, lifted->count) ||
-        !rssr_lifted_above_bound(g, sums, lifted->moment, pose, SECOND_OPINION_RATIO))
+        !rssr_lifted_above_bound(g, sums, lifted->moment, pose, trigger))
         return fit;
     const double gain = guess_free ? 1.0 : SECOND_OPINION_GAIN;
     rssr_transform other;
@@ -523,6 +628,50 @@ static rssr_status second_opinion(const rssr_fit_stages *stages, const double su
     *pose = other;
     *normal = other_normal;
     return other_fit;
+}
+
+/* The harmonic sums of the samples not rejected; returns their count. */
+static double inlier_sums(const rssr_geometry *g, size_t n, const double theta1[],
+                          const double theta2[], const uint8_t rejected[], double sums[25]) {
+    rssr_moments inliers;
+    rssr_moments_init(g, &inliers);
+    for (size_t k = 0; k < n; ++k)
+        if (!rejected[k]) rssr_moments_add(1, theta1 + k, theta2 + k, &inliers);
+    rssr_moments_sums(&inliers, sums);
+    return inliers.count;
+}
+
+/* Consensus rejection from a pose: refit on the samples within reject_threshold robust
+ * standard deviations (never below the stated sigma_theta), until the mask settles.
+ * rejected is the mask raw->rejected reads; report->n_rejected and report->data are set. */
+static rssr_status reject_rounds(const rssr_raw_objective *raw, uint8_t rejected[],
+                                 const rssr_estimate_options *options, double length,
+                                 rssr_transform *pose, rssr_normal *normal,
+                                 rssr_iteration *iteration, rssr_estimate_report *report) {
+    const size_t n = raw->n;
+    rssr_status fit = RSSR_OK;
+    for (int round = 0; round < MAX_REJECTION_ROUNDS; ++round) {
+        double worst;
+        const double scale = fmax(robust_scale(raw, pose, &worst), options->sigma_theta);
+        size_t n_rejected;
+        const size_t changed =
+            mark_outliers(raw, pose, options->reject_threshold * scale, rejected, &n_rejected);
+        report->n_rejected = n_rejected;
+        if (changed == 0 && round > 0) break;
+        if (n - n_rejected < MIN_SAMPLES) {
+            report->data = RSSR_DATA_TOO_FEW;
+            return RSSR_ERR_INSUFFICIENT_DATA;
+        }
+        rssr_iteration more;
+        fit = rssr_least_squares(rssr_raw_evaluate, raw, options, length,
+                                 exact_cost(raw->geometry, raw->method, (double)(n - n_rejected)),
+                                 pose, normal, &more);
+        iteration->iterations += more.iterations;
+        iteration->stop = more.stop;
+        if (fit != RSSR_OK && fit != RSSR_ERR_NO_CONVERGENCE) return fit;
+        if (changed == 0) break;
+    }
+    return fit;
 }
 
 rssr_status rssr_estimate_solve(const rssr_geometry *geometry, size_t n, const double theta1[],
@@ -581,40 +730,45 @@ rssr_status rssr_estimate_solve(const rssr_geometry *geometry, size_t n, const d
     rssr_normal normal;
     rssr_raw_objective raw = {geometry, n, theta1, theta2, NULL, RSSR_METHOD_SAMPSON, trig};
     rssr_status fit = RSSR_OK;
-    if (options->method != RSSR_METHOD_LINEAR) {
+    /* With outliers the rejection starts at the commanded pose, or at the robust linear start:
+     * a first fit to every sample can be dragged into another basin by them (5 % glitches:
+     * 1.4 rad away), and rejection around that fit keeps the glitches and drops good samples. */
+    const int rejection_from_start = options->robust && options->method != RSSR_METHOD_LINEAR;
+    if (rejection_from_start && guess_free) {
+        raw.rejected = rejected; /* all 0: robust_scale over every sample */
+        if (robust_linear_start(&raw, &pose)) choose_candidate(geometry, options, &pose);
+        raw.rejected = NULL;
+    }
+    if (options->method != RSSR_METHOD_LINEAR && !rejection_from_start) {
         const rssr_fit_stages stages = {options, length, &lifted, &raw};
         fit = fit_stages(&stages, &pose, &normal, &iteration);
         if (fit == RSSR_OK || fit == RSSR_ERR_NO_CONVERGENCE)
-            fit = second_opinion(&stages, sums, guess_free, fit, &pose, &normal, &iteration);
+            fit = second_opinion(&stages, sums, guess_free, SECOND_OPINION_RATIO, fit, &pose,
+                                 &normal, &iteration);
     }
     if (fit != RSSR_OK && fit != RSSR_ERR_NO_CONVERGENCE) return fit;
 
-    if (options->robust && options->method != RSSR_METHOD_LINEAR) {
-        /* Consensus rejection: refit on the samples within reject_threshold robust standard
-         * deviations (never below the stated sigma_theta), until the mask settles. */
+    if (rejection_from_start) {
         raw.method = options->method == RSSR_METHOD_ALGEBRAIC ? RSSR_METHOD_ALGEBRAIC
                                                               : RSSR_METHOD_SAMPSON;
         raw.rejected = rejected;
-        for (int round = 0; round < MAX_REJECTION_ROUNDS; ++round) {
-            double worst;
-            const double scale = fmax(robust_scale(&raw, &pose, &worst), options->sigma_theta);
-            size_t n_rejected;
-            const size_t changed = mark_outliers(&raw, &pose, options->reject_threshold * scale,
-                                                 rejected, &n_rejected);
-            report->n_rejected = n_rejected;
-            if (changed == 0 && round > 0) break;
-            if (n - n_rejected < MIN_SAMPLES) {
-                report->data = RSSR_DATA_TOO_FEW;
-                return RSSR_ERR_INSUFFICIENT_DATA;
-            }
-            rssr_iteration more;
-            fit = rssr_least_squares(rssr_raw_evaluate, &raw, options, length,
-                                     exact_cost(geometry, raw.method, (double)(n - n_rejected)),
-                                     &pose, &normal, &more);
-            iteration.iterations += more.iterations;
-            iteration.stop = more.stop;
+        fit = reject_rounds(&raw, rejected, options, length, &pose, &normal, &iteration, report);
+        if (fit != RSSR_OK && fit != RSSR_ERR_NO_CONVERGENCE) return fit;
+        /* The second opinion on the inliers' moments: the rounds refine the start they were
+         * given, which may lie in a wrong basin of the inliers (a subset's linear start: 70
+         * sigma off, at 1.5 times the true basin's cost, in 1 of 193 glitch-laden sweeps), so
+         * without a commanded pose it is always asked (O(1) unless it fits better). When it
+         * wins, the mask is redone there. */
+        lifted.count = inlier_sums(geometry, n, theta1, theta2, rejected, sums);
+        rssr_lifted_moments(geometry, sums, lifted.moment, lifted.gradient);
+        const rssr_fit_stages stages = {options, length, &lifted, &raw};
+        const rssr_transform before = pose;
+        fit = second_opinion(&stages, sums, guess_free, guess_free ? 1.0 : SECOND_OPINION_RATIO,
+                             fit, &pose, &normal, &iteration);
+        if (fit != RSSR_OK && fit != RSSR_ERR_NO_CONVERGENCE) return fit;
+        if (memcmp(&before, &pose, sizeof pose) != 0) {
+            fit = reject_rounds(&raw, rejected, options, length, &pose, &normal, &iteration, report);
             if (fit != RSSR_OK && fit != RSSR_ERR_NO_CONVERGENCE) return fit;
-            if (changed == 0) break;
         }
     }
 
@@ -639,13 +793,7 @@ rssr_status rssr_estimate_solve(const rssr_geometry *geometry, size_t n, const d
     if (status != RSSR_OK) return status;
     if (guess_free && report->uncertainty.singularity == RSSR_SINGULARITY_NONE) {
         /* Judged on the samples used: outliers would raise the smallest eigenvalue. */
-        if (report->n_rejected > 0) {
-            rssr_moments inliers;
-            rssr_moments_init(geometry, &inliers);
-            for (size_t k = 0; k < n; ++k)
-                if (!rejected[k]) rssr_moments_add(1, theta1 + k, theta2 + k, &inliers);
-            rssr_moments_sums(&inliers, sums);
-        }
+        if (report->n_rejected > 0) inlier_sums(geometry, n, theta1, theta2, rejected, sums);
         if (rssr_linear_ambiguous(sums))
             report->uncertainty.singularity = RSSR_SINGULARITY_AMBIGUOUS;
     }
@@ -711,7 +859,8 @@ rssr_status rssr_moments_estimate(const rssr_moments *moments,
         const rssr_fit_stages stages = {options, characteristic_length(geometry), &lifted, NULL};
         fit = fit_stages(&stages, &pose, &normal, &iteration);
         if (fit == RSSR_OK || fit == RSSR_ERR_NO_CONVERGENCE)
-            fit = second_opinion(&stages, sums, guess_free, fit, &pose, &normal, &iteration);
+            fit = second_opinion(&stages, sums, guess_free, SECOND_OPINION_RATIO, fit, &pose,
+                                 &normal, &iteration);
         if (fit != RSSR_OK && fit != RSSR_ERR_NO_CONVERGENCE) return fit;
     }
     rssr_transform mirror;

@@ -177,7 +177,7 @@ rssr_status rssr_rng_seed(uint64_t seed, rssr_rng *rng) {
 static uint64_t rotate_left(uint64_t x, int k) { return (x << k) | (x >> (64 - k)); }
 
 /* xoshiro256** (Blackman and Vigna, 2018). */
-static uint64_t rng_next(rssr_rng *rng) {
+uint64_t rssr_rng_next(rssr_rng *rng) {
     uint64_t *s = rng->s;
     const uint64_t result = rotate_left(s[1] * 5u, 7) * 9u;
     const uint64_t t = s[1] << 17;
@@ -199,8 +199,8 @@ rssr_status rssr_sensor_add_noise(double sigma, size_t n, const double in[], rss
     if (!rssr_all_finite(n, in)) return RSSR_ERR_NOT_FINITE;
     for (size_t i = 0; i < n; i += 2) {
         /* u1 in (0, 1] keeps the logarithm finite; u2 in [0, 1) */
-        const double u1 = ((double)(rng_next(rng) >> 11) + 1.0) * 0x1.0p-53;
-        const double u2 = (double)(rng_next(rng) >> 11) * 0x1.0p-53;
+        const double u1 = ((double)(rssr_rng_next(rng) >> 11) + 1.0) * 0x1.0p-53;
+        const double u2 = (double)(rssr_rng_next(rng) >> 11) * 0x1.0p-53;
         const double radius = sqrt(-2.0 * log(u1));
         out[i] = in[i] + sigma * radius * cos(RSSR_TWO_PI * u2);
         if (i + 1 < n) out[i + 1] = in[i + 1] + sigma * radius * sin(RSSR_TWO_PI * u2);

@@ -261,3 +261,59 @@ def test_a_commanded_pose_far_off_gets_a_second_opinion() -> None:
         else:
             wrong.append((error, e.residual_rms_angle))
     assert wrong == []
+
+
+def _glitched_one_branch_sweeps(count: int, seed: int):
+    """One-branch sweeps of random poses of the prototype (8000 steps) with 5 % of theta2
+    replaced by uniform glitches: (pose, theta1, theta2, glitch indices, commanded pose)."""
+    rng = np.random.default_rng(seed)
+    made = 0
+    while made < count:
+        pose = rc.Pose.from_params(*rng.uniform(-0.2, 0.2, 3), rng.uniform(-math.pi, math.pi),
+                                   rng.uniform(-1, 1), rng.uniform(-math.pi, math.pi))
+        try:
+            s = rc.simulate_sweep(PROTOTYPE, pose, branch=0, n_step=8000, sample_rate=300.0,
+                                  seed=made)
+        except rc.RssrError:
+            continue
+        if len(s.theta1) < 200:
+            continue
+        theta2 = s.theta2.copy()
+        bad = rng.choice(theta2.size, theta2.size // 20, replace=False)
+        theta2[bad] = rng.uniform(-math.pi, math.pi, bad.size)
+        off = rng.normal(0.0, 1.0, 6) * np.array([2e-3] * 3 + [1e-2] * 3)
+        made += 1
+        yield pose, s.theta1, theta2, bad, rc.Pose.from_params(pose.params + off)
+
+
+def test_a_glitch_on_the_other_branch_is_rejected() -> None:
+    """Regression: a glitch that lands near the other branch of the locus fits the closure,
+    and in a one-branch sweep it carried enough leverage to move the estimate by up to 160
+    sigma. The robust estimate now rejects samples whose branch differs from both neighbours'."""
+    pose, theta1, theta2, bad, commanded = next(_glitched_one_branch_sweeps(1, seed=11))
+    theta2 = theta2.copy()
+    at = int(np.setdiff1d(np.arange(30, theta1.size - 30), bad)[theta1.size // 3])
+    theta2[at] = rc.solve_theta2(PROTOTYPE, pose, theta1[at:at + 1], 1).theta[0]  # other branch
+    e = rc.estimate(PROTOTYPE, theta1, theta2, guess=commanded, robust=True)
+    assert e.rejected is not None and e.rejected[at] and set(np.flatnonzero(e.rejected)) >= set(bad)
+    assert np.linalg.norm(pose.error_body(e.pose)[:3]) < 5 * e.sigma_tra
+
+
+def test_robust_estimates_from_glitched_sweeps_are_right_or_refused() -> None:
+    """Regression: with 5 % glitches the first fit to every sample could drag the estimate
+    into another basin before rejection (from the commanded pose: MixedBranchesError or a wrong
+    pose), and the guess-free linear start fitted the glitches too (27 of 193 sweeps wrong with
+    status OK). Rejection now starts at the commanded pose, or at the least-median-of-squares
+    linear start of random subsets."""
+    wrong = []
+    for pose, theta1, theta2, bad, commanded in _glitched_one_branch_sweeps(30, seed=3):
+        for guess in (commanded, None):
+            try:
+                e = rc.estimate(PROTOTYPE, theta1, theta2, guess=guess, robust=True)
+            except (rc.SingularError, rc.NoConvergenceError, rc.MixedBranchesError):
+                continue  # refused, with the reason: not a wrong number
+            error = min(np.linalg.norm(pose.error_body(e.pose)[:3]),
+                        np.linalg.norm(pose.error_body(e.mirror)[:3]))
+            if not error < 5 * e.sigma_tra:
+                wrong.append((guess is None, error / e.sigma_tra))
+    assert wrong == []

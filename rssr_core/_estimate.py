@@ -346,9 +346,10 @@ def estimate(geometry: Geometry, theta1: Any, theta2: Any, guess: Pose | None = 
     With ``guess`` (the commanded pose) the iteration starts there and the guess chooses
     between the two mirror candidates; without it the guess-free lifted linear solution starts
     it and ``half_space`` (+1: the joint-2 circle centre above the joint-1 circle's plane)
-    chooses. ``sigma_theta`` (rad) is each encoder's noise for the covariance; None estimates
-    it from the residuals. ``robust`` rejects outliers beyond ``reject_threshold`` robust
-    standard deviations. Raises SingularError / NoConvergenceError / MixedBranchesError
+    chooses. ``sigma_theta`` (rad) is each encoder's noise for the covariance, a floor: the
+    larger of it and the noise the residuals show is used; None: the residuals alone.
+    ``robust`` rejects outliers beyond ``reject_threshold`` robust standard deviations and
+    samples on the other branch than their neighbours. Raises SingularError / NoConvergenceError / MixedBranchesError
     carrying the Estimate as ``.report``, InsufficientDataError with ``.problem``."""
     _check_geometry(geometry)
     first, second = angle_pairs(theta1, theta2)

@@ -429,8 +429,10 @@ typedef struct rssr_estimate_options {
     int half_space;             /* +1 (default): the candidate whose joint-2 circle centre lies
                                    at z1 >= offset1 is the pose; -1: z1 <= offset1 */
     double sigma_theta;         /* rad >= 0: angle noise (standard deviation) of each encoder
-                                   for the covariance; 0 (default): estimated from the
-                                   residuals (a posteriori) */
+                                   for the covariance, a floor: the covariance uses the
+                                   larger of it and the noise the residuals show (a
+                                   posteriori, sigma_theta_residual); 0 (default): the
+                                   residuals alone */
     int max_iterations;         /* default 50 */
     double step_tolerance;      /* default 1e-12: stop when the next step has
                                    |(dv / L, dw)| <= it, L = l1 + l2 + l3 (the step is taken) */

@@ -507,8 +507,13 @@ static rssr_status finish_report(const rssr_geometry *g, const rssr_estimate_opt
     report->residual_rms_angle = used > 0.0 ? sqrt(normal->sum_angle2 / used) : 0.0;
     report->sigma_theta_residual =
         used > 6.0 ? sqrt(normal->sum_angle2 / (used - 6.0)) : report->residual_rms_angle;
-    const double sigma =
-        options->sigma_theta > 0.0 ? options->sigma_theta : report->sigma_theta_residual;
+    /* The stated noise is a floor, not a promise: when the residuals show more (pairs read
+     * at different instants, a geometry off, vibration), the covariance follows them. A polled
+     * Modbus encoder pair left 7e-4 rad residuals against a stated 8e-6 rad and the pose 15
+     * published sigma off. */
+    const double sigma = options->sigma_theta > report->sigma_theta_residual
+                             ? options->sigma_theta
+                             : report->sigma_theta_residual;
     rssr_uncertainty_from_normal(normal, covariance_method, sigma, characteristic_length(g),
                                  options, &report->uncertainty);
     return RSSR_OK;

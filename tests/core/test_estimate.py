@@ -317,3 +317,16 @@ def test_robust_estimates_from_glitched_sweeps_are_right_or_refused() -> None:
             if not error < 5 * e.sigma_tra:
                 wrong.append((guess is None, error / e.sigma_tra))
     assert wrong == []
+
+
+def test_the_stated_noise_is_a_floor_not_a_promise() -> None:
+    """Regression: with sigma_theta stated, the covariance used it even when the residuals
+    showed a hundred times more noise (polled Modbus encoders: the pose 15 published sigma
+    off). Now the larger of the two is used."""
+    s = rc.simulate_sweep(PROTOTYPE, POSE1, noise_sigma=1e-3, seed=5, sample_rate=300.0)
+    e = rc.estimate(PROTOTYPE, s.theta1, s.theta2, guess=POSE1, sigma_theta=1e-5)
+    assert e.uncertainty.sigma_theta == e.sigma_theta_residual
+    assert 0.8e-3 < e.sigma_theta_residual < 1.2e-3
+    assert np.linalg.norm(POSE1.error_body(e.pose)[:3]) < 5 * e.sigma_tra
+    quiet = rc.estimate(PROTOTYPE, s.true_theta1, s.true_theta2, guess=POSE1, sigma_theta=1e-5)
+    assert quiet.uncertainty.sigma_theta == 1e-5  # exact data: the stated floor

@@ -90,10 +90,13 @@ def test_gateway_measures_with_the_modbus_back_end_from_its_config(tmp_path: Pat
         assert result["ST_STATUS"] & StatusBit.DONE and result["ST_STATUS"] & StatusBit.POSE_VALID
         error = np.array([result[f"ST_POSE_{n}"] for n in POSE_NAMES]) - np.array(TRUE_POSE)
         # A polled pair is off by about joint speed x half a round trip (some 1e-4 rad here, on
-        # a loaded host more), which the published sigma (quantization only, sigma_theta) does
-        # not include: the pose is checked against what that timing error allows.
+        # a loaded host more): the pose is checked against what that timing error allows, and
+        # against the published sigma, which counts it through the residuals (the stated
+        # quantization sigma_theta is only the floor).
         assert np.all(np.abs(error[:3]) < TRANSLATION_TOLERANCE), (error, result)
         assert np.all(np.abs(error[3:]) < ROTATION_TOLERANCE), (error, result)
+        assert np.linalg.norm(error[:3]) < 5 * result["ST_SIGMA_TRA"], (error, result)
+        assert np.linalg.norm(error[3:]) < 5 * result["ST_SIGMA_ROT"], (error, result)
         store = RecordStore(tmp_path / "records.sqlite3")
         record = store.record(result["ST_RECORD_ID"])
         store.close()

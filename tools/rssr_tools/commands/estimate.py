@@ -54,7 +54,8 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
                           "circle lies above the plane of the joint-1 circle, -1 below")
     noise = est.add_mutually_exclusive_group()
     noise.add_argument("--sigma-theta", type=float, metavar="RAD",
-                       help="angle noise of each encoder for the covariance")
+                       help="angle noise of each encoder for the covariance (a floor: the "
+                            "residuals' noise is used when larger)")
     noise.add_argument("--n-step", type=int, metavar="N",
                        help="encoder steps per turn: sigma_theta = 2 pi / (N sqrt 12) (Eq. 33); "
                             "default for both: estimated from the residuals")

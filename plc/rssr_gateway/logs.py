@@ -42,15 +42,20 @@ class TextFormatter(logging.Formatter):
 
 
 PACKAGE_LOGGER = "rssr_gateway"  # every module logs to logging.getLogger(__name__), below this one
+# The libraries the gateway drives: their warnings and errors (a dropped connection, a bus
+# error) go through the same handler and format, so a log shipper sees one format only.
+LIBRARY_LOGGERS = ("pymodbus", "canopen", "can")
 
 
 def configure(log_format: str = "json", level: str = "info") -> None:
     """Route every logger of the gateway package (workflow, Modbus server, encoder back ends:
-    ``rssr_gateway.*``) to stderr in ``log_format``; pymodbus' own logger stays at warning."""
+    ``rssr_gateway.*``) to stderr in ``log_format`` at ``level``, and those of pymodbus,
+    canopen and python-can at warning."""
     handler = logging.StreamHandler(sys.stderr)
     handler.setFormatter(JsonFormatter() if log_format == "json" else TextFormatter())
-    root = logging.getLogger(PACKAGE_LOGGER)
-    root.handlers[:] = [handler]
-    root.setLevel(level.upper())
-    root.propagate = False
-    logging.getLogger("pymodbus").setLevel(logging.WARNING)
+    for name, logger_level in ((PACKAGE_LOGGER, level.upper()),
+                               *((library, "WARNING") for library in LIBRARY_LOGGERS)):
+        logger = logging.getLogger(name)
+        logger.handlers[:] = [handler]
+        logger.setLevel(logger_level)
+        logger.propagate = False

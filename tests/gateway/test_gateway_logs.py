@@ -28,7 +28,7 @@ from rssr_gateway.encoders import (
 @pytest.fixture
 def restored_logging() -> Iterator[None]:
     """Undoes logs.configure after the test: it is process-wide."""
-    touched = [logging.getLogger(logs.PACKAGE_LOGGER), logging.getLogger("pymodbus")]
+    touched = [logging.getLogger(name) for name in (logs.PACKAGE_LOGGER, *logs.LIBRARY_LOGGERS)]
     saved = [(lg, lg.handlers[:], lg.level, lg.propagate) for lg in touched]
     try:
         yield
@@ -80,3 +80,18 @@ def test_an_encoder_back_end_warning_is_a_json_line(
                 and e["level"] == "warning"]
     assert any("ENCODER1_LOST" in e["message"] for e in warnings), entries
     assert all(e["time"].endswith("Z") for e in warnings)
+
+
+def test_the_libraries_warnings_are_json_lines_too(
+        restored_logging: None, capsys: pytest.CaptureFixture[str]) -> None:
+    """pymodbus, canopen and python-can warnings came out as plain text beside the JSON lines,
+    which breaks a log shipper that parses every line."""
+    logs.configure("json", "info")
+    for name in ("pymodbus.logging", "canopen.network", "can.interfaces.socketcan"):
+        logging.getLogger(name).warning("library warning from %s", name)
+        logging.getLogger(name).info("library chatter")  # below warning: not shown
+    entries = [json.loads(line) for line in capsys.readouterr().err.splitlines() if line.strip()]
+    assert [e["logger"] for e in entries] == ["pymodbus.logging", "canopen.network",
+                                              "can.interfaces.socketcan"]
+    assert all(e["level"] == "warning" and e["message"].startswith("library warning")
+               for e in entries)

@@ -19,7 +19,7 @@ import logging
 import math
 import time
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -97,9 +97,17 @@ class RequestFields:
 
 @dataclass
 class _RecordOfRequest:
-    """The store record of a running request, once created (0 before)."""
+    """The store record of a running request (id 0 before it is created) and its samples not
+    yet flushed: kept here, not in the acquisition loop, so that a request ending on an
+    unexpected exception still stores every pair it acquired."""
 
     id: int = 0
+    pending: list[AnglePair] = field(default_factory=list)
+    flushed: int = 0
+
+    @property
+    def acquired(self) -> int:
+        return self.flushed + len(self.pending)
 
 
 class Gateway:
@@ -313,12 +321,14 @@ class Gateway:
         try:
             await self._measure(fields, record)
         except Exception as exc:  # a bug or an unforeseen error; CancelledError passes
-            await self._end_unexpectedly(fields, record.id, exc)
+            await self._end_unexpectedly(fields, record, exc)
 
-    async def _end_unexpectedly(self, fields: RequestFields, record_id: int,
+    async def _end_unexpectedly(self, fields: RequestFields, record: _RecordOfRequest,
                                 exc: Exception) -> None:
         """End a request that raised: logged with its traceback, its record (if it has one yet)
-        stored as failed, ESTIMATION_FAILED published unless a newer request took over."""
+        stored as failed with the samples not yet flushed, ESTIMATION_FAILED published unless a
+        newer request took over."""
+        record_id = record.id
         log.error("request failed unexpectedly", exc_info=exc, extra={"fields": {
             "request": fields.request, "record": record_id, "error": type(exc).__name__}})
         superseded = self._take_superseded()
@@ -326,7 +336,13 @@ class Gateway:
                           diagnostics={"error": type(exc).__name__})
         if record_id:
             try:
-                stored = await self._store_result(record_id, outcome, 0, "failed", outcome.reason)
+                await self._flush(record)
+            except Exception:  # the flush may be what failed: the result is still worth storing
+                log.exception("the samples of the failed request could not be stored",
+                              extra={"fields": {"record": record_id, "lost": len(record.pending)}})
+            try:
+                stored = await self._store_result(record_id, outcome, record.acquired, "failed",
+                                                  outcome.reason)
             except Exception:  # the store is what failed: the registers still end the request
                 log.exception("the failed request could not be stored")
                 stored = False
@@ -381,9 +397,9 @@ class Gateway:
                 self._finish_publish(fields, record_id, outcome)
             return
         if mode == Mode.SINGLE:
-            await self._single(fields, record_id, prior)
+            await self._single(fields, record, prior)
         else:
-            await self._streaming(fields, record_id, prior)
+            await self._streaming(fields, record, prior)
 
     def _refusal(self, fields: RequestFields) -> Outcome | None:
         m = self.config.measurement
@@ -471,8 +487,12 @@ class Gateway:
                            coverage=coverage, diagnostics={"error": type(exc).__name__})
         return outcome
 
-    async def _flush(self, record_id: int, first_index: int, pending: list[AnglePair]) -> None:
-        await asyncio.to_thread(self.store.append_samples, record_id, first_index, list(pending))
+    async def _flush(self, record: _RecordOfRequest) -> None:
+        """Write the pending samples; they stay pending if the write fails."""
+        await asyncio.to_thread(self.store.append_samples, record.id, record.flushed,
+                                list(record.pending))
+        record.flushed += len(record.pending)
+        record.pending.clear()
 
     def _take_superseded(self) -> bool:
         """Whether a newer request replaced the running one (then it publishes nothing more)."""
@@ -513,15 +533,15 @@ class Gateway:
             log.info("pairs from before the request discarded", extra={"fields": {"n": dropped}})
         return started
 
-    async def _single(self, fields: RequestFields, record_id: int, prior: Prior) -> None:
+    async def _single(self, fields: RequestFields, record: _RecordOfRequest,
+                      prior: Prior) -> None:
         m = self.config.measurement
+        record_id = record.id
         target = fields.samples or m.samples
         timeout = fields.timeout or m.timeout
         meter = CoverageMeter(prior.theta1_intervals, m.coverage_bin)
         theta1: list[float] = []
         theta2: list[float] = []
-        pending: list[AnglePair] = []
-        flushed = 0
         deadline = time.monotonic() + timeout
         last_flush = time.monotonic()
         last_sample_at = time.monotonic()
@@ -546,7 +566,7 @@ class Gateway:
                     last_sample_at = time.monotonic()
                     theta1.append(pair.theta1)
                     theta2.append(pair.theta2)
-                    pending.append(pair)
+                    record.pending.append(pair)
                     meter.add(pair.theta1)
                     if len(theta1) >= target:
                         end_reason = "sample count"
@@ -555,16 +575,14 @@ class Gateway:
                         end_reason = "coverage"
                         break
                 if time.monotonic() - last_flush >= m.flush_period:
-                    await self._flush(record_id, flushed, pending)
-                    flushed += len(pending)
-                    pending.clear()
+                    await self._flush(record)
                     last_flush = time.monotonic()
                     self._refresh_status({"ST_ACQ_SAMPLES": len(theta1),
                                           "ST_ACQ_COVERAGE": meter.fraction})
         except asyncio.CancelledError:
             with contextlib.suppress(StoreError):
-                await self._flush(record_id, flushed, pending)
-            await self._abort(fields, record_id, flushed + len(pending), meter.fraction)
+                await self._flush(record)
+            await self._abort(fields, record_id, record.acquired, meter.fraction)
             raise
         except StoreError as exc:
             self._store_failed(exc)
@@ -583,7 +601,7 @@ class Gateway:
         outcome.diagnostics["fault_episodes"] = faults.episodes
         state = "done" if outcome.code == ResultCode.OK else "failed"
         if await self._store_result(record_id, outcome, len(theta1), state, end_reason,
-                                    pending, flushed):
+                                    record.pending, record.flushed):
             self._finish_publish(fields, record_id, outcome, acquired=len(theta1))
             if theta1:
                 self.publish_latencies.append(time.monotonic() - last_sample_at)
@@ -591,13 +609,13 @@ class Gateway:
             self._finish_publish(fields, record_id, Outcome(ResultCode.STORE_FAILED,
                                                             "result not stored"))
 
-    async def _streaming(self, fields: RequestFields, record_id: int, prior: Prior) -> None:
+    async def _streaming(self, fields: RequestFields, record: _RecordOfRequest,
+                         prior: Prior) -> None:
         m = self.config.measurement
+        record_id = record.id
         period = fields.continuous_period or m.continuous_period
         meter = CoverageMeter(prior.theta1_intervals, m.coverage_bin)
         estimator = StreamingEstimator(self.config.geometry, prior, m)
-        batch: list[AnglePair] = []
-        flushed = 0
         streamed_ok = False
         faults = _FaultWatch(self.source, m.fault_grace)
         next_publish = time.monotonic() + period
@@ -611,39 +629,37 @@ class Gateway:
                     continue
                 fault = faults.fatal()
                 if fault != FaultCode.NONE:
-                    await self._flush(record_id, flushed, batch)
-                    flushed += len(batch)
+                    await self._flush(record)
                     self._source_fault = fault
                     outcome = Outcome(ResultCode(int(fault)), f"acquisition fault {fault.name}",
                                       coverage=meter.fraction)
-                    if await self._store_result(record_id, outcome, flushed, "failed",
+                    if await self._store_result(record_id, outcome, record.flushed, "failed",
                                                 outcome.reason):
                         self._finish_publish(fields, record_id, outcome)
                     return
                 if pair is not None:
-                    batch.append(pair)
+                    record.pending.append(pair)
                     meter.add(pair.theta1)
                 if time.monotonic() < next_publish:
                     continue
                 next_publish += period
+                batch = record.pending
                 theta1 = np.fromiter((p.theta1 for p in batch), np.float64, len(batch))
                 theta2 = np.fromiter((p.theta2 for p in batch), np.float64, len(batch))
                 estimator.add(theta1, theta2)
-                await self._flush(record_id, flushed, batch)
-                flushed += len(batch)
+                await self._flush(record)
                 last_sample_at = time.monotonic()
-                batch.clear()
                 outcome = await self._guarded(asyncio.to_thread(estimator.estimate,
                                                                 meter.fraction), meter.fraction)
-                if await self._store_result(record_id, outcome, flushed, None, "refresh"):
+                if await self._store_result(record_id, outcome, record.flushed, None, "refresh"):
                     streamed_ok = streamed_ok or outcome.code == ResultCode.OK
                     self._finish_publish(fields, record_id, outcome, continuing=True,
-                                         acquired=flushed)
+                                         acquired=record.flushed)
                     self.publish_latencies.append(time.monotonic() - last_sample_at)
         except asyncio.CancelledError:
             with contextlib.suppress(StoreError):
-                await self._flush(record_id, flushed, batch)
-            await self._abort(fields, record_id, flushed + len(batch), meter.fraction,
+                await self._flush(record)
+            await self._abort(fields, record_id, record.acquired, meter.fraction,
                               streamed_ok)
             raise
         except StoreError as exc:

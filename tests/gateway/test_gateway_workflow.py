@@ -342,12 +342,21 @@ class StoreFailingOnce(RecordStore):
     def __init__(self, path: Path) -> None:
         super().__init__(path)
         self.failed = False
+        self.refused: list[Any] = []  # the pairs of the failed flush
 
     def append_samples(self, measurement_id: int, first_index: int, pairs: Any) -> None:
         if not self.failed:
             self.failed = True
+            self.refused = list(pairs)
             raise RuntimeError("injected failure of a sample flush")
         super().append_samples(measurement_id, first_index, pairs)
+
+
+def _assert_the_next_request_succeeds(cell: Cell, request: int) -> None:
+    cell.write(command_words(request, Mode.SINGLE))
+    done = cell.wait_result(request)
+    assert done["ST_RESULT"] == ResultCode.OK and done["ST_STATUS"] & StatusBit.DONE
+    assert cell.store.record(done["ST_RECORD_ID"]).state == "done"
 
 
 def test_an_unexpected_failure_ends_its_request_and_not_the_next(
@@ -368,9 +377,32 @@ def test_an_unexpected_failure_ends_its_request_and_not_the_next(
         assert logged and logged[0].exc_info is not None
         assert logged[0].exc_info[0] is RuntimeError
 
-        cell.write(command_words(2, Mode.SINGLE))
-        done = cell.wait_result(2)
-        assert done["ST_RESULT"] == ResultCode.OK and done["ST_STATUS"] & StatusBit.DONE
-        assert cell.store.record(done["ST_RECORD_ID"]).state == "done"
+        _assert_the_next_request_succeeds(cell, 2)
+    finally:
+        cell.close()
+
+
+@pytest.mark.parametrize("mode", [Mode.SINGLE, Mode.CONTINUOUS])
+def test_an_unexpected_failure_keeps_the_samples_not_yet_flushed(tmp_path: Path,
+                                                                 mode: Mode) -> None:
+    # Regression: the pairs acquired since the last flush lived only in the acquisition loop
+    # and were lost when the request ended on an unexpected exception (here: its first flush,
+    # so every pair it acquired was unflushed; the store works again afterwards).
+    cell = Cell(tmp_path, store_class=StoreFailingOnce)
+    try:
+        cell.write(command_words(1, mode))
+        failed = cell.wait_result(1)
+        assert failed["ST_RESULT"] == ResultCode.ESTIMATION_FAILED
+        acquired = cell.store.refused
+        assert acquired
+        record = cell.store.record(failed["ST_RECORD_ID"])
+        assert record.state == "failed"
+        assert record.n_samples == len(acquired) == record.results[-1].n_samples
+        stored = cell.store.samples(record.id)
+        for column in ("cycle", "theta1", "theta2", "counts1", "counts2"):
+            np.testing.assert_array_equal(stored[column],
+                                          [getattr(p, column) for p in acquired])
+
+        _assert_the_next_request_succeeds(cell, 2)
     finally:
         cell.close()

@@ -210,3 +210,14 @@ class GatewayProcess:
         code = self.proc.wait(timeout)
         self._reader.join(10)
         return code
+
+
+def simulated_gateway(store: Path, cwd: Path) -> GatewayProcess:
+    """`rssr gateway --simulate` storing to ``store``: the kill, kill-storm and soak tests'."""
+    # 500 Hz SYNC keeps the virtual bus on time on a loaded CI host; a measurement ends by
+    # count or timeout only (the simulated rocker sweeps 96 % of its range), so a long one is
+    # still acquiring when it is killed
+    cell = cwd / "sim.toml"
+    cell.write_text('[acquisition]\ntype = "simulated"\nsync_period = 0.002\n'
+                    '[measurement]\nend_coverage = 1.0\n')
+    return GatewayProcess(["--simulate", "--config", str(cell), "--store", str(store)], cwd)

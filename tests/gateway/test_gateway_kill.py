@@ -10,25 +10,15 @@ import time
 from pathlib import Path
 
 import numpy as np
-from gwtest import GatewayProcess, command_words, done as _done
+from gwtest import command_words, done as _done, simulated_gateway
 
 from rssr_gateway.results import Mode, ResultCode, StatusBit
 from rssr_gateway.store import RecordStore
 
 
-def _simulated_gateway(store: Path, cwd: Path) -> GatewayProcess:
-    # 500 Hz SYNC keeps the virtual bus on time on a loaded CI host; a measurement ends by
-    # count or timeout only (the simulated rocker sweeps 96 % of its range), so the long
-    # one is still acquiring when it is killed
-    cell = cwd / "sim.toml"
-    cell.write_text('[acquisition]\ntype = "simulated"\nsync_period = 0.002\n'
-                    '[measurement]\nend_coverage = 1.0\n')
-    return GatewayProcess(["--simulate", "--config", str(cell), "--store", str(store)], cwd)
-
-
 def test_sigkill_mid_measurement_loses_nothing_committed(tmp_path: Path) -> None:
     store_path = tmp_path / "records.sqlite3"
-    gw = _simulated_gateway(store_path, tmp_path)
+    gw = simulated_gateway(store_path, tmp_path)
     try:
         gw.request(command_words(1, Mode.SINGLE, samples=1200))
         first = gw.wait(_done(1))
@@ -53,7 +43,7 @@ def test_sigkill_mid_measurement_loses_nothing_committed(tmp_path: Path) -> None
     assert np.all(np.diff(cycles) > 0)
     store.close()
 
-    again = _simulated_gateway(store_path, tmp_path)
+    again = simulated_gateway(store_path, tmp_path)
     try:
         restored = again.status()
         assert restored["ST_REQUEST_ECHO"] == 2 and restored["ST_RESULT"] == ResultCode.ABORTED
@@ -74,7 +64,7 @@ def test_sigkill_mid_measurement_loses_nothing_committed(tmp_path: Path) -> None
 
 def test_sigterm_stores_the_running_measurement_as_aborted(tmp_path: Path) -> None:
     store_path = tmp_path / "records.sqlite3"
-    gw = _simulated_gateway(store_path, tmp_path)
+    gw = simulated_gateway(store_path, tmp_path)
     try:
         gw.request(command_words(7, Mode.SINGLE, samples=60000, timeout=120.0))
         gw.wait(lambda s: s["ST_REQUEST_ECHO"] == 7 and s["ST_ACQ_SAMPLES"] > 300)

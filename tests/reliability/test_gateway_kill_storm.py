@@ -14,8 +14,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from gwtest import command_words
-from test_gateway_kill import GatewayProcess
+from gwtest import command_words, simulated_gateway
 
 from rssr_gateway.results import Mode, ResultCode, StatusBit
 from rssr_gateway.store import RecordStore
@@ -51,7 +50,7 @@ def test_repeated_sigkill_during_store_writes_leaves_a_consistent_store(tmp_path
     rng = random.Random(9)
     store_path = tmp_path / "records.sqlite3"
     for kill in range(KILLS):
-        gw = GatewayProcess(store_path, tmp_path)
+        gw = simulated_gateway(store_path, tmp_path)
         try:
             restored = gw.status()
             if kill > 0:  # the cut continuous record: interrupted, and no pose published for it
@@ -67,7 +66,7 @@ def test_repeated_sigkill_during_store_writes_leaves_a_consistent_store(tmp_path
         assert gw.signal(signal.SIGKILL) == -signal.SIGKILL
         states = _check_store(store_path)
         assert states[max(states)] == "acquiring"  # cut mid-run, as intended
-    final = GatewayProcess(store_path, tmp_path)
+    final = simulated_gateway(store_path, tmp_path)
     try:
         final.request(command_words(KILLS + 1, Mode.SINGLE))
         done = final.wait(lambda s: s["ST_REQUEST_ECHO"] == KILLS + 1

@@ -20,8 +20,7 @@ import threading
 import time
 from pathlib import Path
 
-from gwtest import command_words, decode_status, read_response
-from test_gateway_kill import GatewayProcess
+from gwtest import command_words, decode_status, read_response, simulated_gateway
 
 from rssr_gateway.results import REGISTER_MAP, Mode, StatusBit
 
@@ -93,7 +92,7 @@ class Poller(threading.Thread):
 
 def test_soak_continuous_measurement_with_8_polling_clients(tmp_path: Path) -> None:
     duration = float(os.environ.get("RSSR_SOAK_SECONDS", "40"))
-    gw = GatewayProcess(tmp_path / "records.sqlite3", tmp_path)
+    gw = simulated_gateway(tmp_path / "records.sqlite3", tmp_path)
     try:
         gw.request(command_words(1, Mode.CONTINUOUS, period=PERIOD))
         gw.wait(lambda s: s["ST_STATUS"] & StatusBit.POSE_VALID, timeout=60)

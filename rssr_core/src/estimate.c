@@ -71,9 +71,10 @@ static inline void twist_gradient(double p0, double p1, double p2, double v0, do
 /* Samples per block of rssr_raw_evaluate's two loops. */
 #define RAW_BLOCK 64
 
-/* The per-sample quantities of one block of samples at a pose, from a loop without branches
- * whose iterations are independent: the square root and division of one sample then overlap
- * with the next sample's work instead of stalling the accumulation that needs them. */
+/* The per-sample quantities of one block of samples at a pose, from a loop whose iterations
+ * are independent (nothing accumulates across them): the square root and division of one
+ * sample then overlap with the next sample's work instead of stalling the sums that need
+ * them. About 13 kB of stack with the row arrays of rssr_raw_evaluate. */
 typedef struct raw_block {
     double f[RAW_BLOCK];       /* the closure residual */
     double h1[RAW_BLOCK];      /* df/dtheta1 */

@@ -104,9 +104,11 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
         rssr_status small = rssr_estimate_solve(&g, n, theta1, theta2, &options, workspace,
                                                 workspace_size - 1, rejected, &report);
         FUZZ_REQUIRE(fuzz_status_known(small));
+        /* what the arguments themselves are refused for comes first (raw mode: a guess that
+         * is not a rigid transform is RSSR_ERR_NOT_ORTHONORMAL) */
         if (small != RSSR_ERR_NULL_POINTER && small != RSSR_ERR_INVALID_GEOMETRY &&
             small != RSSR_ERR_INVALID_ARGUMENT && small != RSSR_ERR_NOT_FINITE &&
-            small != RSSR_ERR_INSUFFICIENT_DATA)
+            small != RSSR_ERR_NOT_ORTHONORMAL && small != RSSR_ERR_INSUFFICIENT_DATA)
             FUZZ_REQUIRE(small == RSSR_ERR_BUFFER_TOO_SMALL);
     }
     const int use_workspace = (in.flags >> 4) & 1u;

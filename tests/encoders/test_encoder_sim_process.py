@@ -40,36 +40,25 @@ def test_encoders_in_another_process_over_udp_multicast(tmp_path: Path) -> None:
     assert measured["fault_after"] == "ENCODER1_LOST" and measured["fault_latency"] < 0.1, measured
 
 
-def test_modbus_encoders_in_another_process(tmp_path: Path) -> None:
+def test_modbus_encoders_in_another_process(modbus_encoder_sim) -> None:
     import asyncio
-    import signal
 
     from encoders_harness import collect
 
     from rssr_gateway.acquisition import FaultCode
     from rssr_gateway.encoders import ModbusEncoderConfig, ModbusLink, ModbusPairSource, ModbusSourceConfig
 
-    sim = subprocess.Popen([sys.executable, "-m", "rssr_tools.cli", "encoder-sim", "modbus", "--port", "0",
-                            "--duration", "30"], cwd=tmp_path, stdout=subprocess.PIPE, text=True)
-    try:
-        assert sim.stdout is not None
-        ready = json.loads(sim.stdout.readline())["ready"]
-        assert ready["host"] == "127.0.0.1"
-        link = ModbusLink("tcp", "127.0.0.1", ready["port"])
-        source = ModbusPairSource(ModbusSourceConfig((ModbusEncoderConfig(link, 1), ModbusEncoderConfig(link, 2))))
+    ready = modbus_encoder_sim("--duration", "30")
+    assert ready["host"] == "127.0.0.1"
+    link = ModbusLink("tcp", "127.0.0.1", ready["port"])
+    source = ModbusPairSource(ModbusSourceConfig((ModbusEncoderConfig(link, 1), ModbusEncoderConfig(link, 2))))
 
-        async def scenario():  # type: ignore[no-untyped-def]
-            await source.start()
-            try:
-                return await collect(source, 0.6), source.health().fault
-            finally:
-                await source.stop()
+    async def scenario():  # type: ignore[no-untyped-def]
+        await source.start()
+        try:
+            return await collect(source, 0.6), source.health().fault
+        finally:
+            await source.stop()
 
-        pairs, fault = asyncio.run(scenario())
-        assert len(pairs) > 20 and fault == FaultCode.NONE
-        sim.send_signal(signal.SIGTERM)
-        assert sim.wait(10) == 0
-    finally:
-        if sim.poll() is None:
-            sim.kill()
-            sim.wait(5)
+    pairs, fault = asyncio.run(scenario())
+    assert len(pairs) > 20 and fault == FaultCode.NONE

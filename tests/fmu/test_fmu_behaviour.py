@@ -200,21 +200,16 @@ def test_state_get_set_and_serialize(fmu_dir, tmp_path, version):
     s.set(ROCKER)
     s.initialize()
     steps(s, 0, 100)
-    get_state = s.fmu.getFMUstate if version == 2 else s.fmu.getFMUState
-    set_state = s.fmu.setFMUstate if version == 2 else s.fmu.setFMUState
-    free_state = s.fmu.freeFMUstate if version == 2 else s.fmu.freeFMUState
-    serialize = s.fmu.serializeFMUstate if version == 2 else s.fmu.serializeFMUState
-    deserialize = s.fmu.deSerializeFMUstate if version == 2 else s.fmu.deserializeFMUState
-    state = get_state()
-    blob = serialize(state)
+    state = s.get_state()
+    blob = s.serialize_state(state)
     ahead = steps(s, 100, 200)
-    set_state(state)
+    s.set_state(state)
     assert np.array_equal(steps(s, 100, 200), ahead)
-    restored = deserialize(blob)
-    set_state(restored)
+    restored = s.deserialize_state(blob)
+    s.set_state(restored)
     assert np.array_equal(steps(s, 100, 200), ahead)
-    free_state(state)
-    free_state(restored)
-    assert call_status(deserialize, bytes(len(blob))) == ERROR
+    s.free_state(state)
+    s.free_state(restored)
+    assert call_status(s.deserialize_state, bytes(len(blob))) == ERROR
     assert any("not a state of this build" in m for m in messages(log, "logStatusError"))
     s.fmu.freeInstance()

@@ -196,17 +196,12 @@ def test_state_round_trip_reproduces_the_stream(fmu_dir, tmp_path, sweep, versio
     theta1, theta2 = sweep
     e = estimator(fmu_dir, tmp_path, version, {"refresh_rate": 100.0, "window": 500})
     feed(e, theta1[:300], theta2[:300])
-    get_state = e.fmu.getFMUstate if version == 2 else e.fmu.getFMUState
-    set_state = e.fmu.setFMUstate if version == 2 else e.fmu.setFMUState
-    serialize = e.fmu.serializeFMUstate if version == 2 else e.fmu.serializeFMUState
-    deserialize = e.fmu.deSerializeFMUstate if version == 2 else e.fmu.deserializeFMUState
-    free_state = e.fmu.freeFMUstate if version == 2 else e.fmu.freeFMUState
-    state = get_state()
-    blob = serialize(state)
+    state = e.get_state()
+    blob = e.serialize_state(state)
     ahead = feed(e, theta1[300:900], theta2[300:900], start=300)
-    restored = deserialize(blob)
-    set_state(restored)
+    restored = e.deserialize_state(blob)
+    e.set_state(restored)
     assert feed(e, theta1[300:900], theta2[300:900], start=300) == ahead
-    free_state(state)
-    free_state(restored)
+    e.free_state(state)
+    e.free_state(restored)
     e.close()

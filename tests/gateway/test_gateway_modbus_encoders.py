@@ -4,10 +4,7 @@ server on 127.0.0.1 in a process of its own), driven over Modbus TCP like a PLC 
 
 from __future__ import annotations
 
-import json
 import signal
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -70,44 +67,33 @@ pairing_window = 0.25
 """
 
 
-def test_gateway_measures_with_the_modbus_back_end_from_its_config(tmp_path: Path) -> None:
-    sim = subprocess.Popen(
-        [sys.executable, "-m", "rssr_tools.cli", "encoder-sim", "modbus", "--port", "0",
-         "--pose", *map(str, TRUE_POSE), "--duration", "120"],
-        cwd=tmp_path, stdout=subprocess.PIPE, text=True)
+def test_gateway_measures_with_the_modbus_back_end_from_its_config(tmp_path: Path,
+                                                                    modbus_encoder_sim) -> None:
+    ready = modbus_encoder_sim("--pose", *map(str, TRUE_POSE), "--duration", "120")
+    cell = tmp_path / "cell.toml"
+    cell.write_text(_cell_toml(ready["port"]))
+    gw = GatewayProcess(["--config", str(cell)], tmp_path)
     try:
-        assert sim.stdout is not None
-        ready = json.loads(sim.stdout.readline())["ready"]
-        cell = tmp_path / "cell.toml"
-        cell.write_text(_cell_toml(ready["port"]))
-        gw = GatewayProcess(["--config", str(cell)], tmp_path)
-        try:
-            gw.request(command_words(1, Mode.SINGLE))
-            result = gw.wait(done(1), timeout=60)
-        finally:
-            assert gw.signal(signal.SIGTERM) == 0, gw.log[-20:]
-        assert result["ST_RESULT"] == ResultCode.OK, (result, gw.log[-20:])
-        assert result["ST_STATUS"] & StatusBit.DONE and result["ST_STATUS"] & StatusBit.POSE_VALID
-        error = np.array([result[f"ST_POSE_{n}"] for n in POSE_NAMES]) - np.array(TRUE_POSE)
-        # A polled pair is off by about joint speed x half a round trip (some 1e-4 rad here, on
-        # a loaded host more): the pose is checked against what that timing error allows, and
-        # against the published sigma, which counts it through the residuals (the stated
-        # quantization sigma_theta is only the floor).
-        assert np.all(np.abs(error[:3]) < TRANSLATION_TOLERANCE), (error, result)
-        assert np.all(np.abs(error[3:]) < ROTATION_TOLERANCE), (error, result)
-        assert np.linalg.norm(error[:3]) < 5 * result["ST_SIGMA_TRA"], (error, result)
-        assert np.linalg.norm(error[3:]) < 5 * result["ST_SIGMA_ROT"], (error, result)
-        store = RecordStore(tmp_path / "records.sqlite3")
-        record = store.record(result["ST_RECORD_ID"])
-        store.close()
-        assert record.state == "done" and record.config["acquisition"]["type"] == "modbus"
-        assert record.n_samples == result["ST_SAMPLES_USED"] + result["ST_SAMPLES_REJECTED"]
-        sim.send_signal(signal.SIGTERM)
-        assert sim.wait(10) == 0
+        gw.request(command_words(1, Mode.SINGLE))
+        result = gw.wait(done(1), timeout=60)
     finally:
-        if sim.poll() is None:
-            sim.kill()
-            sim.wait(5)
+        assert gw.signal(signal.SIGTERM) == 0, gw.log[-20:]
+    assert result["ST_RESULT"] == ResultCode.OK, (result, gw.log[-20:])
+    assert result["ST_STATUS"] & StatusBit.DONE and result["ST_STATUS"] & StatusBit.POSE_VALID
+    error = np.array([result[f"ST_POSE_{n}"] for n in POSE_NAMES]) - np.array(TRUE_POSE)
+    # A polled pair is off by about joint speed x half a round trip (some 1e-4 rad here, on a
+    # loaded host more): the pose is checked against what that timing error allows, and against
+    # the published sigma, which counts it through the residuals (the stated quantization
+    # sigma_theta is only the floor).
+    assert np.all(np.abs(error[:3]) < TRANSLATION_TOLERANCE), (error, result)
+    assert np.all(np.abs(error[3:]) < ROTATION_TOLERANCE), (error, result)
+    assert np.linalg.norm(error[:3]) < 5 * result["ST_SIGMA_TRA"], (error, result)
+    assert np.linalg.norm(error[3:]) < 5 * result["ST_SIGMA_ROT"], (error, result)
+    store = RecordStore(tmp_path / "records.sqlite3")
+    record = store.record(result["ST_RECORD_ID"])
+    store.close()
+    assert record.state == "done" and record.config["acquisition"]["type"] == "modbus"
+    assert record.n_samples == result["ST_SAMPLES_USED"] + result["ST_SAMPLES_REJECTED"]
 
 
 def test_modbus_acquisition_table_builds_the_modbus_back_end() -> None:

@@ -209,6 +209,27 @@ class FmpyInstance:
     def step(self, time: float, step: float) -> None:
         self.fmu.doStep(time, step)
 
+    # FMU state (FMI 2 spells these *FMUstate, FMI 3 *FMUState; FMI 2's deserializer is
+    # deSerialize): the state is an opaque handle, the serialized form bytes.
+    def get_state(self) -> Any:
+        return (self.fmu.getFMUstate if self.fmi_version == 2 else self.fmu.getFMUState)()
+
+    def set_state(self, state: Any) -> None:
+        (self.fmu.setFMUstate if self.fmi_version == 2 else self.fmu.setFMUState)(state)
+
+    def free_state(self, state: Any) -> None:
+        (self.fmu.freeFMUstate if self.fmi_version == 2 else self.fmu.freeFMUState)(state)
+
+    def serialize_state(self, state: Any) -> bytes:
+        serialize = (self.fmu.serializeFMUstate if self.fmi_version == 2
+                     else self.fmu.serializeFMUState)
+        return bytes(serialize(state))
+
+    def deserialize_state(self, blob: bytes) -> Any:
+        deserialize = (self.fmu.deSerializeFMUstate if self.fmi_version == 2
+                       else self.fmu.deserializeFMUState)
+        return deserialize(blob)
+
     def close(self) -> None:
         self.fmu.terminate()
         self.fmu.freeInstance()

@@ -315,12 +315,27 @@ typedef struct branch_signs {
     int s1, s2;
 } branch_signs;
 
-static branch_signs signs_at(const rssr_raw_objective *o, const rssr_transform *pose, size_t k) {
-    double f, gt[2];
-    rssr_closure_eval(o->geometry, pose, 1, o->theta1 + k, o->theta2 + k, &f, gt, NULL);
+/* Working bits of rejected[] during a round of marking; the caller sees only 0 and 1. The
+ * signs are kept there from the residual pass, so the closure is evaluated once per sample. */
+#define MARK_FINAL 1u
+#define MARK_RESIDUAL 2u
+#define MARK_STRAY 4u
+#define MARK_S1_POSITIVE 8u
+#define MARK_S1_NEGATIVE 16u
+#define MARK_S2_POSITIVE 32u
+#define MARK_S2_NEGATIVE 64u
+
+static unsigned sign_marks(const double gt[2]) {
     const double margin = 0.0025 * (gt[0] * gt[0] + gt[1] * gt[1]);
-    const branch_signs signs = {gt[0] * gt[0] > margin ? (gt[0] > 0.0 ? 1 : -1) : 0,
-                                gt[1] * gt[1] > margin ? (gt[1] > 0.0 ? 1 : -1) : 0};
+    unsigned marks = 0;
+    if (gt[0] * gt[0] > margin) marks |= gt[0] > 0.0 ? MARK_S1_POSITIVE : MARK_S1_NEGATIVE;
+    if (gt[1] * gt[1] > margin) marks |= gt[1] > 0.0 ? MARK_S2_POSITIVE : MARK_S2_NEGATIVE;
+    return marks;
+}
+
+static branch_signs marked_signs(uint8_t marks) {
+    const branch_signs signs = {(marks & MARK_S1_POSITIVE) ? 1 : (marks & MARK_S1_NEGATIVE) ? -1 : 0,
+                                (marks & MARK_S2_POSITIVE) ? 1 : (marks & MARK_S2_NEGATIVE) ? -1 : 0};
     return signs;
 }
 
@@ -331,10 +346,6 @@ static int isolated_flip(branch_signs before, branch_signs middle, branch_signs 
            (before.s2 != 0 && before.s2 == after.s2 && middle.s2 == -before.s2);
 }
 
-/* Working bits of rejected[] during a round of marking; the caller sees only 0 and 1. */
-#define MARK_FINAL 1u
-#define MARK_RESIDUAL 2u
-#define MARK_STRAY 4u
 /* Above this share of samples, isolated branch flips mean samples not in acquisition order,
  * not strays. */
 #define STRAY_SHARE_LIMIT 0.1
@@ -352,7 +363,7 @@ static size_t mark_outliers(const rssr_raw_objective *o, const rssr_transform *p
         rssr_closure_eval(o->geometry, pose, 1, o->theta1 + k, o->theta2 + k, f, gt, NULL);
         const double hn = sqrt(gt[0] * gt[0] + gt[1] * gt[1]);
         const unsigned out = !(hn > 0.0 && fabs(f[0]) <= threshold * hn);
-        rejected[k] = (uint8_t)((rejected[k] & MARK_FINAL) | (out ? MARK_RESIDUAL : 0u));
+        rejected[k] = (uint8_t)((rejected[k] & MARK_FINAL) | (out ? MARK_RESIDUAL : sign_marks(gt)));
     }
     /* strays among the residual inliers, by a window of three consecutive ones */
     size_t strays = 0, window[3] = {0, 0, 0}, filled = 0;
@@ -364,7 +375,7 @@ static size_t mark_outliers(const rssr_raw_objective *o, const rssr_transform *p
         window[2] = k;
         signs[0] = signs[1];
         signs[1] = signs[2];
-        signs[2] = signs_at(o, pose, k);
+        signs[2] = marked_signs(rejected[k]);
         if (++filled < 3) continue;
         if (isolated_flip(signs[0], signs[1], signs[2])) {
             rejected[window[1]] |= MARK_STRAY;
@@ -754,6 +765,7 @@ rssr_status rssr_estimate_solve(const rssr_geometry *geometry, size_t n, const d
     }
     if (fit != RSSR_OK && fit != RSSR_ERR_NO_CONVERGENCE) return fit;
 
+    int sums_of_inliers = 0; /* sums[] holds the harmonic sums of the samples now used */
     if (rejection_from_start) {
         raw.method = options->method == RSSR_METHOD_ALGEBRAIC ? RSSR_METHOD_ALGEBRAIC
                                                               : RSSR_METHOD_SAMPSON;
@@ -766,6 +778,7 @@ rssr_status rssr_estimate_solve(const rssr_geometry *geometry, size_t n, const d
          * without a commanded pose it is always asked (O(1) unless it fits better). When it
          * wins, the mask is redone there. */
         lifted.count = inlier_sums(geometry, n, theta1, theta2, rejected, sums);
+        sums_of_inliers = 1;
         rssr_lifted_moments(geometry, sums, lifted.moment, lifted.gradient);
         const rssr_fit_stages stages = {options, length, &lifted, &raw};
         const rssr_transform before = pose;
@@ -773,6 +786,7 @@ rssr_status rssr_estimate_solve(const rssr_geometry *geometry, size_t n, const d
                              fit, &pose, &normal, &iteration);
         if (fit != RSSR_OK && fit != RSSR_ERR_NO_CONVERGENCE) return fit;
         if (memcmp(&before, &pose, sizeof pose) != 0) {
+            sums_of_inliers = 0;
             fit = reject_rounds(&raw, rejected, options, length, &pose, &normal, &iteration, report);
             if (fit != RSSR_OK && fit != RSSR_ERR_NO_CONVERGENCE) return fit;
         }
@@ -799,7 +813,8 @@ rssr_status rssr_estimate_solve(const rssr_geometry *geometry, size_t n, const d
     if (status != RSSR_OK) return status;
     if (guess_free && report->uncertainty.singularity == RSSR_SINGULARITY_NONE) {
         /* Judged on the samples used: outliers would raise the smallest eigenvalue. */
-        if (report->n_rejected > 0) inlier_sums(geometry, n, theta1, theta2, rejected, sums);
+        if (report->n_rejected > 0 && !sums_of_inliers)
+            inlier_sums(geometry, n, theta1, theta2, rejected, sums);
         if (rssr_linear_ambiguous(sums))
             report->uncertainty.singularity = RSSR_SINGULARITY_AMBIGUOUS;
     }

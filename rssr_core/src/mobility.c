@@ -407,6 +407,27 @@ static void merge_overlapping(joint_range *range) {
     range->n_intervals = 1;
 }
 
+/* An admissible stretch [lo, hi] located by the solver: a new interval, or the union with one
+ * it overlaps. */
+static void add_sliver(joint_range *range, double lo, double hi) {
+    const rssr_interval sliver = {lo, hi};
+    for (int i = 0; i < range->n_intervals; ++i) {
+        rssr_interval *interval = &range->intervals[i];
+        if (!in_interval(lo, interval) && !in_interval(interval->lo, &sliver)) continue;
+        const double start = interval->lo + remainder(lo - interval->lo, RSSR_TWO_PI);
+        const double union_lo = fmin(interval->lo, start);
+        const double union_hi = fmax(interval->hi, start + (hi - lo));
+        if (union_hi - union_lo <= RSSR_TWO_PI) {
+            interval->lo = union_lo;
+            interval->hi = union_hi;
+        }
+        merge_overlapping(range);
+        return;
+    }
+    if (range->n_intervals == 2) return;
+    range->intervals[range->n_intervals++] = sliver;
+}
+
 /* Stretches too narrow for D's rounding. D is formed from products of the equation's
  * coefficients, so its rounding is eps times the square of the problem's scale, while the
  * solver resolves |c| - rho to eps times the scale: when crank 2 and the rod are tiny against
@@ -430,25 +451,7 @@ static void recover_stretches(const rssr_joint_equation *eq, const radicand_zero
         const double hi = stretch_end(eq, u, 1.0, closes);
         if (rssr_is_nan(lo) || rssr_is_nan(hi)) continue;
         if (closes) {
-            /* a sliver: a new interval, or the union with one it overlaps */
-            const rssr_interval sliver = {lo, hi};
-            int merged = 0;
-            for (int i = 0; i < range->n_intervals && !merged; ++i) {
-                rssr_interval *interval = &range->intervals[i];
-                if (!in_interval(lo, interval) && !in_interval(interval->lo, &sliver)) continue;
-                const double start = interval->lo + remainder(lo - interval->lo, RSSR_TWO_PI);
-                const double union_lo = fmin(interval->lo, start);
-                const double union_hi = fmax(interval->hi, start + (hi - lo));
-                if (union_hi - union_lo <= RSSR_TWO_PI) {
-                    interval->lo = union_lo;
-                    interval->hi = union_hi;
-                }
-                merged = 1;
-            }
-            if (merged) merge_overlapping(range);
-            if (merged || range->n_intervals == 2) continue;
-            range->intervals[range->n_intervals].lo = lo;
-            range->intervals[range->n_intervals++].hi = hi;
+            add_sliver(range, lo, hi);
         } else {
             /* a gap: split its interval in two, in the interval's own angle range */
             if (range->n_intervals == 2) continue;
@@ -460,6 +463,21 @@ static void recover_stretches(const rssr_joint_equation *eq, const radicand_zero
             range->intervals[range->n_intervals++].hi = interval->hi;
             interval->hi = gap_lo;
         }
+    }
+}
+
+/* Interval starts wrapped into [-pi, pi], the intervals sorted by start. */
+static void normalize_intervals(joint_range *range) {
+    for (int i = 0; i < range->n_intervals; ++i) {
+        rssr_interval *interval = &range->intervals[i];
+        const double lo = rssr_wrap_angle(interval->lo);
+        interval->hi += lo - interval->lo;
+        interval->lo = lo;
+    }
+    if (range->n_intervals == 2 && range->intervals[1].lo < range->intervals[0].lo) {
+        const rssr_interval swap = range->intervals[0];
+        range->intervals[0] = range->intervals[1];
+        range->intervals[1] = swap;
     }
 }
 
@@ -490,16 +508,51 @@ static void analyze_joint(const rssr_joint_equation *eq, joint_range *range) {
     if (range->full) return;
     recover_stretches(eq, &z, range);
     for (int i = 0; i < range->n_intervals; ++i) reject_outer_ends(eq, &range->intervals[i]);
-    for (int i = 0; i < range->n_intervals; ++i) {
-        rssr_interval *interval = &range->intervals[i];
-        const double lo = rssr_wrap_angle(interval->lo);
-        interval->hi += lo - interval->lo;
-        interval->lo = lo;
-    }
-    if (range->n_intervals == 2 && range->intervals[1].lo < range->intervals[0].lo) {
-        const rssr_interval swap = range->intervals[0];
-        range->intervals[0] = range->intervals[1];
-        range->intervals[1] = swap;
+    normalize_intervals(range);
+}
+
+/* Stretches of joint b that the intervals of joint a reach. Every closing pair has both of its
+ * angles admissible, so the angles of b solved at points of a's intervals must lie in b's.
+ * Where b's radicand is no larger than its rounding over the whole turn (a linkage within
+ * 1e-9 m of a sphere on the other joint's axis: b's equation is tangent to rounding over much
+ * of the turn), its zeros and critical points show nothing, while every angle of a's full turn
+ * has two distinct solutions for b: found by fuzz_mobility, which saw that linkage reported
+ * NOT_ASSEMBLABLE. (The stretch found there is as wide as the solver's tolerance for tangency
+ * lets it be: the rounding-level limit of docs/guarantees.md, section 7.) So at the quarter
+ * points of a's intervals where a's solution is REAL, an image that lies outside b's
+ * intervals but where the solver closes b starts a stretch located with the solver. Images
+ * within IMAGE_MARGIN of an interval belong to it: a quarter point of a can map onto an end of
+ * b (found by fuzz_mobility), which D's zeros give only to about sqrt(epsilon) near a double
+ * root, and a stretch searched from there can step over a narrow gap into the next interval. */
+#define IMAGE_MARGIN 1e-6
+static void recover_images(const rssr_joint_equation *eq_a, const joint_range *a,
+                           const rssr_joint_equation *eq_b, joint_range *b) {
+    if (b->full) return;
+    const double tolerance = rssr_joint_equation_tolerance(eq_a);
+    for (int i = 0; i < a->n_intervals; ++i) {
+        const rssr_interval interval = a->intervals[i];
+        for (int q = 1; q <= 3; ++q) {
+            const double u = interval.lo + 0.25 * q * (interval.hi - interval.lo);
+            double abc[3], images[2];
+            rssr_joint_equation_at(eq_a, cos(u), sin(u), abc);
+            if (rssr_trig_solve(abc[0], abc[1], abc[2], tolerance, 0, &images[0], &images[1]) !=
+                RSSR_SOLUTION_REAL)
+                continue;
+            for (int k = 0; k < 2; ++k) {
+                int inside = 0;
+                for (int j = 0; j < b->n_intervals; ++j) {
+                    const rssr_interval widened = {b->intervals[j].lo - IMAGE_MARGIN,
+                                                   b->intervals[j].hi + IMAGE_MARGIN};
+                    inside |= in_interval(images[k], &widened);
+                }
+                if (inside || !closes_at(eq_b, images[k])) continue;
+                const double lo = stretch_end(eq_b, images[k], -1.0, 1);
+                const double hi = stretch_end(eq_b, images[k], 1.0, 1);
+                if (rssr_is_nan(lo) || rssr_is_nan(hi)) continue;
+                add_sliver(b, lo, hi);
+                normalize_intervals(b);
+            }
+        }
     }
 }
 
@@ -511,13 +564,15 @@ rssr_status rssr_mobility_analyze(const rssr_geometry *geometry, const rssr_tran
     if (status != RSSR_OK) return status;
 
     joint_range range[2];
+    rssr_joint_equation eq[2];
     for (int joint = 1; joint <= 2; ++joint) {
-        rssr_joint_equation eq;
-        rssr_joint_equation_build(geometry, pose, joint, &eq);
-        status = rssr_joint_equation_check(&eq);
+        rssr_joint_equation_build(geometry, pose, joint, &eq[joint - 1]);
+        status = rssr_joint_equation_check(&eq[joint - 1]);
         if (status != RSSR_OK) return status;
-        analyze_joint(&eq, &range[joint - 1]);
+        analyze_joint(&eq[joint - 1], &range[joint - 1]);
     }
+    recover_images(&eq[0], &range[0], &eq[1], &range[1]);
+    recover_images(&eq[1], &range[1], &eq[0], &range[0]);
     memset(mobility, 0, sizeof *mobility);
     const int degenerate = range[0].degenerate || range[1].degenerate;
     if (!degenerate && (range[0].n_intervals == 0 || range[1].n_intervals == 0)) {

@@ -248,6 +248,93 @@ static void test_sliver_spanning_both_intervals(void) {
     for (int i = 0; i < m.n_intervals1; ++i) CHECK(m.theta1[i].lo < m.theta1[i].hi);
 }
 
+/* fuzz_mobility (a run of 300 000 executions here, after CI's deterministic run had failed the
+ * same invariant on an input not kept): crank 1 of 1 m, rod and
+ * crank 2 of 1.0005 m, circle 2 passing 5e-4 m from axis 1's circle centre line, within 1e-9 m
+ * of a sphere on the other joint's axis. Joint 1 closes at every angle (two distinct theta2
+ * each); joint 2's equation is tangent almost everywhere and its radicand is at rounding level
+ * over the whole turn, with no zero: joint 2 got no interval and the linkage was reported
+ * NOT_ASSEMBLABLE. Every angle solved from joint 1's must lie in joint 2's range. */
+static void test_rounding_level_radicand_of_one_joint(void) {
+    rssr_geometry g;
+    CHECK_STATUS(rssr_geometry_init(1.0, 1.0005000000000353, 1.0004999999999999, &g), RSSR_OK);
+    g.offset1 = 3.4416913763379853e-15;
+    g.offset2 = -9.3132257461547852e-10;
+    const double rows[12] = {
+        -2.8304638113161557e-12, -4.2401143628464568e-18, -1.0, 1.7763568394002505e-15,
+        0.70054410660057742,     -0.7136091049777874,     -1.982861716179526e-12,
+        -1.0000000000000284,     -0.7136091049777874,     -0.70054410660057742,
+        2.0198477174524669e-12,  1.3766765505351941e-14};
+    rssr_transform t;
+    transform_from_rows(rows, &t);
+    rssr_mobility m;
+    CHECK_STATUS(rssr_mobility_analyze(&g, &t, &m), RSSR_OK);
+    CHECK(m.kind == RSSR_MOBILITY_CRANK_ROCKER && m.full1 && m.n_intervals2 >= 1);
+    for (int k = 0; k < 8; ++k) {
+        const double theta1 = -PI + PI * k / 4.0 + 0.1;
+        for (int branch = 0; branch < 2; ++branch) {
+            double theta2;
+            uint8_t valid;
+            rssr_joint_solve_theta2(&g, &t, 1, &theta1, branch, &theta2, &valid, NULL);
+            CHECK(valid == RSSR_SOLUTION_REAL);
+            int inside = 0;
+            for (int i = 0; i < m.n_intervals2; ++i) {
+                const double offset = theta2 - m.theta2[i].lo;
+                inside |= offset - 2.0 * PI * floor(offset / (2.0 * PI)) <=
+                          m.theta2[i].hi - m.theta2[i].lo;
+            }
+            CHECK(inside);
+        }
+    }
+}
+
+/* fuzz_mobility, on the first fix of the previous case: an angle solved from a quarter point of
+ * one joint's range fell on an end of the other joint's interval, a rounding step outside it,
+ * and the stretch searched from there stepped over the gap between that joint's two intervals
+ * and merged them. Every quarter point of an interval must close, and none of a gap. */
+static void check_quarter_points(const rssr_geometry *g, const rssr_transform *t,
+                                 const rssr_interval intervals[2], int n) {
+    for (int i = 0; i < n; ++i) {
+        const double gap_hi = i + 1 < n ? intervals[i + 1].lo : intervals[0].lo + 2.0 * PI;
+        for (int q = 1; q <= 3; ++q) {
+            const double inside = intervals[i].lo + 0.25 * q * (intervals[i].hi - intervals[i].lo);
+            const double outside = intervals[i].hi + 0.25 * q * (gap_hi - intervals[i].hi);
+            double theta2;
+            uint8_t valid;
+            rssr_joint_solve_theta2(g, t, 1, &inside, 0, &theta2, &valid, NULL);
+            CHECK(valid == RSSR_SOLUTION_REAL);
+            rssr_joint_solve_theta2(g, t, 1, &outside, 0, &theta2, &valid, NULL);
+            CHECK(valid == RSSR_SOLUTION_NONE);
+        }
+    }
+}
+
+static void test_image_at_an_interval_end(void) {
+    rssr_geometry g;
+    CHECK_STATUS(rssr_geometry_init(1.0, 0.099999999999999867, 1.0, &g), RSSR_OK);
+    const double rows[12] = {1.0, -0.0, 0.0, -1.875, 0.0, 6.123233995736766e-17, -1.0,
+                             0.29999999999999982, 0.0, 1.0, 6.123233995736766e-17, 0.0};
+    rssr_transform t;
+    transform_from_rows(rows, &t);
+    rssr_mobility m;
+    CHECK_STATUS(rssr_mobility_analyze(&g, &t, &m), RSSR_OK);
+    CHECK(m.kind == RSSR_MOBILITY_ROCKER_CRANK && m.n_intervals1 == 2);
+    check_quarter_points(&g, &t, m.theta1, m.n_intervals1);
+
+    CHECK_STATUS(rssr_geometry_init(1.9279124600840334, 1.0000004784604535, 0.96876562499999996,
+                                    &g), RSSR_OK);
+    g.offset1 = 8.6147338151931763e-09;
+    const double rows2[12] = {
+        -0.011503735835042184, 0.00014117916529289879, -0.999933819875236, -1.9999998807907104,
+        0.99985853864442353,   -0.012269752651083935,  -0.011504602110417423,
+        1.0523945093154907e-07, -0.012270564847445637, -0.99992471378515513,
+        -1.120063741919997e-08, 0.0};
+    transform_from_rows(rows2, &t);
+    CHECK_STATUS(rssr_mobility_analyze(&g, &t, &m), RSSR_OK);
+    CHECK(m.kind == RSSR_MOBILITY_DOUBLE_ROCKER && m.n_intervals1 == 2 && m.n_intervals2 == 2);
+    check_quarter_points(&g, &t, m.theta1, m.n_intervals1);
+}
+
 int main(void) {
     test_overflowing_scale();
     test_touching_zeros_pi_apart();
@@ -257,5 +344,7 @@ int main(void) {
     test_params_near_gimbal_lock();
     test_mirror_plane_completion();
     test_sliver_spanning_both_intervals();
+    test_rounding_level_radicand_of_one_joint();
+    test_image_at_an_interval_end();
     return check_summary("test_fuzz_regressions");
 }

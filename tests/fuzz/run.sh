@@ -8,10 +8,14 @@
 # sanitizer report, a leak, a timeout (10 s per input) or an out-of-memory input is a finding:
 # it is written to build/fuzz/findings/<target>/ and the script fails. Replay one with
 #     build/fuzz/tests/fuzz/<target> build/fuzz/findings/<target>/crash-...
+# The log also carries each finding's input in base64, for a machine whose files are gone.
 # The last line per target gives its executions; build/fuzz/summary.txt collects them.
 # Deterministic mode, for CI: RSSR_FUZZ_RUNS="fuzz_joint=500000 fuzz_pose=..." gives each target
 # a fixed number of executions from the fixed seed RSSR_FUZZ_SEED (default 1) instead of a time,
-# so a run's result depends only on the code, not on the machine's load. Before fuzzing, each
+# so a run does not depend on the machine's load. It is not bit-reproducible across machines
+# (glibc picks CPU-specific sin/cos/atan2 that round differently, and libFuzzer mutates with
+# compared values that include addresses): CI's machine found a finding that seed 1 did not find
+# here (docs/guarantees.md, defect 13). Before fuzzing, each
 # target replays the inputs of its past findings, tests/fuzz/findings/<target>-*: a fixed
 # finding stays fixed.
 set -euo pipefail
@@ -61,7 +65,12 @@ run_target() {
     else
         echo "$target: FINDING after ${runs:-?} executions (exit $status):" | tee -a "$build/summary.txt"
         grep -m 3 -E 'invariant violated|runtime error|ERROR: |SUMMARY' "$log" >&2 || tail -n 20 "$log" >&2
-        ls "$build/findings/$target" >&2
+        # the input itself, so that a finding of a CI run can be replayed from its log alone:
+        #     base64 -d > finding <<< '...'; build/fuzz/tests/fuzz/<target> finding
+        local finding
+        for finding in "$build/findings/$target"/*; do
+            [ -f "$finding" ] && echo "$(basename "$finding") (base64): $(base64 -w 0 "$finding")" >&2
+        done
     fi
     return "$status"
 }

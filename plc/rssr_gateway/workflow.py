@@ -104,10 +104,17 @@ class _RecordOfRequest:
     id: int = 0
     pending: list[AnglePair] = field(default_factory=list)
     flushed: int = 0
+    finished: bool = False  # its final result is committed: nothing more is stored for it
 
     @property
     def acquired(self) -> int:
         return self.flushed + len(self.pending)
+
+    def committed(self, final: bool) -> None:
+        """The pending samples went into the store with a result (the final one if final)."""
+        self.flushed += len(self.pending)
+        self.pending.clear()
+        self.finished = self.finished or final
 
 
 class Gateway:
@@ -325,23 +332,27 @@ class Gateway:
 
     async def _end_unexpectedly(self, fields: RequestFields, record: _RecordOfRequest,
                                 exc: Exception) -> None:
-        """End a request that raised: logged with its traceback, its record (if it has one yet)
-        stored as failed with the samples not yet flushed, ESTIMATION_FAILED published unless a
-        newer request took over."""
+        """End a request that raised: logged with its traceback, its record (if it has one yet
+        and its result is not stored already) stored as failed with the samples not yet flushed,
+        ESTIMATION_FAILED published unless a newer request took over."""
         record_id = record.id
         log.error("request failed unexpectedly", exc_info=exc, extra={"fields": {
-            "request": fields.request, "record": record_id, "error": type(exc).__name__}})
+            "request": fields.request, "record": record_id, "error": type(exc).__name__,
+            "result_stored": record.finished}})
         superseded = self._take_superseded()
-        outcome = Outcome(ResultCode.ESTIMATION_FAILED, f"unexpected {type(exc).__name__}: {exc}",
+        reason = f"unexpected {type(exc).__name__}: {exc}"
+        if record.finished:  # the record is complete; only publishing its result failed
+            reason += f" (after record {record_id} was stored)"
+        outcome = Outcome(ResultCode.ESTIMATION_FAILED, reason,
                           diagnostics={"error": type(exc).__name__})
-        if record_id:
+        if record_id and not record.finished:
             try:
                 await self._flush(record)
             except Exception:  # the flush may be what failed: the result is still worth storing
                 log.exception("the samples of the failed request could not be stored",
                               extra={"fields": {"record": record_id, "lost": len(record.pending)}})
             try:
-                stored = await self._store_result(record_id, outcome, record.acquired, "failed",
+                stored = await self._store_result(record, outcome, record.acquired, "failed",
                                                   outcome.reason)
             except Exception:  # the store is what failed: the registers still end the request
                 log.exception("the failed request could not be stored")
@@ -384,7 +395,8 @@ class Gateway:
             # superseded or shut down while the record was being written: finish that write,
             # then store the request as aborted instead of leaving it 'acquiring'
             with contextlib.suppress(StoreError):
-                await self._abort(fields, await creating, 0, 0.0)
+                record.id = await creating
+                await self._abort(fields, record, 0.0)
             raise
         except StoreError as exc:
             self._store_failed(exc)
@@ -393,7 +405,7 @@ class Gateway:
         record.id = record_id
         if refusal is not None or prior is None:
             outcome = refusal or Outcome(ResultCode.ESTIMATION_FAILED, "no prior")
-            if await self._store_result(record_id, outcome, 0, "failed", outcome.reason):
+            if await self._store_result(record, outcome, 0, "failed", outcome.reason):
                 self._finish_publish(fields, record_id, outcome)
             return
         if mode == Mode.SINGLE:
@@ -424,11 +436,9 @@ class Gateway:
         self._store_fault = True
         log.error("record store failed", extra={"fields": {"error": str(exc)}})
 
-    async def _store_result(self, record_id: int, outcome: Outcome, n_samples: int,
-                            final_state: str | None, end_reason: str,
-                            pending: list[AnglePair] | None = None,
-                            first_index: int = 0) -> bool:
-        """Commit a result with the samples not yet flushed and the final state, in one
+    async def _store_result(self, record: _RecordOfRequest, outcome: Outcome, n_samples: int,
+                            final_state: str | None, end_reason: str) -> bool:
+        """Commit a result with the record's samples not yet flushed and the final state, in one
         transaction; False if the store failed (then nothing is published)."""
         diagnostics = dict(outcome.diagnostics)
         diagnostics.update({"reason": outcome.reason, "coverage": outcome.coverage,
@@ -442,13 +452,14 @@ class Gateway:
                        "sync_jitter_max": health.sync_jitter_max, "fault": health.fault.name}
         try:
             await asyncio.to_thread(
-                self.store.add_result, record_id, int(outcome.code), outcome.code.name,
+                self.store.add_result, record.id, int(outcome.code), outcome.code.name,
                 n_samples, outcome.pose if outcome.code == ResultCode.OK else None, diagnostics,
-                samples_first_index=first_index, samples=list(pending or ()),
+                samples_first_index=record.flushed, samples=list(record.pending),
                 final_state=final_state, end_reason=end_reason, source_health=health_json)
         except StoreError as exc:
             self._store_failed(exc)
             return False
+        record.committed(final=final_state is not None)
         # a committed result shows the store writable again (space freed, disk back): the
         # fault bit, and READY with it, describe the store as it is now, not as it once was
         self._store_fault = False
@@ -501,8 +512,8 @@ class Gateway:
         self._superseded.discard(task)  # type: ignore[arg-type]
         return superseded
 
-    async def _abort(self, fields: RequestFields, record_id: int, n_samples: int,
-                     coverage: float, streamed_ok: bool = False) -> None:
+    async def _abort(self, fields: RequestFields, record: _RecordOfRequest, coverage: float,
+                     streamed_ok: bool = False) -> None:
         """Store a cancelled activity; publish ABORTED unless a newer request took over.
 
         A continuous run that has published estimates ends normally when it is stopped: its
@@ -513,14 +524,15 @@ class Gateway:
         outcome = Outcome(ResultCode.ABORTED, reason, coverage=coverage)
         if streamed_ok:
             try:
-                await asyncio.to_thread(self.store.finish, record_id, "done", reason, None)
+                await asyncio.to_thread(self.store.finish, record.id, "done", reason, None)
             except StoreError as exc:
                 self._store_failed(exc)
                 return
-        elif not await self._store_result(record_id, outcome, n_samples, "aborted", reason):
+            record.finished = True
+        elif not await self._store_result(record, outcome, record.acquired, "aborted", reason):
             return
         if not superseded:
-            self._finish_publish(fields, record_id, outcome)
+            self._finish_publish(fields, record.id, outcome)
 
     def _fresh_pairs_from_now(self) -> float:
         """Start a measurement on readings taken from now on: the queue may hold pairs from
@@ -582,7 +594,7 @@ class Gateway:
         except asyncio.CancelledError:
             with contextlib.suppress(StoreError):
                 await self._flush(record)
-            await self._abort(fields, record_id, record.acquired, meter.fraction)
+            await self._abort(fields, record, meter.fraction)
             raise
         except StoreError as exc:
             self._store_failed(exc)
@@ -600,8 +612,7 @@ class Gateway:
         outcome.diagnostics["outside_admissible"] = meter.outside
         outcome.diagnostics["fault_episodes"] = faults.episodes
         state = "done" if outcome.code == ResultCode.OK else "failed"
-        if await self._store_result(record_id, outcome, len(theta1), state, end_reason,
-                                    record.pending, record.flushed):
+        if await self._store_result(record, outcome, len(theta1), state, end_reason):
             self._finish_publish(fields, record_id, outcome, acquired=len(theta1))
             if theta1:
                 self.publish_latencies.append(time.monotonic() - last_sample_at)
@@ -633,7 +644,7 @@ class Gateway:
                     self._source_fault = fault
                     outcome = Outcome(ResultCode(int(fault)), f"acquisition fault {fault.name}",
                                       coverage=meter.fraction)
-                    if await self._store_result(record_id, outcome, record.flushed, "failed",
+                    if await self._store_result(record, outcome, record.flushed, "failed",
                                                 outcome.reason):
                         self._finish_publish(fields, record_id, outcome)
                     return
@@ -651,7 +662,7 @@ class Gateway:
                 last_sample_at = time.monotonic()
                 outcome = await self._guarded(asyncio.to_thread(estimator.estimate,
                                                                 meter.fraction), meter.fraction)
-                if await self._store_result(record_id, outcome, record.flushed, None, "refresh"):
+                if await self._store_result(record, outcome, record.flushed, None, "refresh"):
                     streamed_ok = streamed_ok or outcome.code == ResultCode.OK
                     self._finish_publish(fields, record_id, outcome, continuing=True,
                                          acquired=record.flushed)
@@ -659,8 +670,7 @@ class Gateway:
         except asyncio.CancelledError:
             with contextlib.suppress(StoreError):
                 await self._flush(record)
-            await self._abort(fields, record_id, record.acquired, meter.fraction,
-                              streamed_ok)
+            await self._abort(fields, record, meter.fraction, streamed_ok)
             raise
         except StoreError as exc:
             self._store_failed(exc)

@@ -382,6 +382,44 @@ def test_an_unexpected_failure_ends_its_request_and_not_the_next(
         cell.close()
 
 
+def test_an_unexpected_failure_after_the_result_was_stored_leaves_the_record_alone(
+        tmp_path: Path, caplog: pytest.LogCaptureFixture) -> None:
+    # Regression: when something raised after a single measurement's result had been committed
+    # (here: publishing it), the request's end wrote its samples a second time (refused by the
+    # store's key and logged as lost) and appended a 'failed' result to the 'done' record.
+    cell = Cell(tmp_path)
+    try:
+        image = cell.gateway.image
+        publish = image.publish
+        injected: list[int] = []
+
+        def publish_failing_on_the_first_pose(values):  # type: ignore[no-untyped-def]
+            pose = values.get("ST_POSE_X")
+            if pose is not None and not math.isnan(pose) and not injected:
+                injected.append(1)
+                raise RuntimeError("injected failure of a publish")
+            return publish(values)
+
+        image.publish = publish_failing_on_the_first_pose
+        with caplog.at_level(logging.WARNING, logger="rssr_gateway"):
+            cell.write(command_words(1, Mode.SINGLE))
+            failed = cell.wait_result(1)
+        assert injected
+        assert failed["ST_RESULT"] == ResultCode.ESTIMATION_FAILED
+        assert not failed["ST_STATUS"] & StatusBit.POSE_VALID
+        record = cell.store.record(failed["ST_RECORD_ID"])
+        assert record.state == "done" and len(record.results) == 1
+        assert record.results[0].code == ResultCode.OK
+        assert len(cell.store.samples(record.id)["theta1"]) == record.n_samples > 0
+        messages = [r.getMessage() for r in caplog.records]
+        assert "request failed unexpectedly" in messages
+        assert not any("could not be stored" in m for m in messages), messages
+
+        _assert_the_next_request_succeeds(cell, 2)
+    finally:
+        cell.close()
+
+
 @pytest.mark.parametrize("mode", [Mode.SINGLE, Mode.CONTINUOUS])
 def test_an_unexpected_failure_keeps_the_samples_not_yet_flushed(tmp_path: Path,
                                                                  mode: Mode) -> None:

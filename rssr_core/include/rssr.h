@@ -388,7 +388,8 @@ typedef enum rssr_stop_reason {
     RSSR_STOP_EXACT = 4,        /* the residuals are zero to rounding */
     RSSR_STOP_MAX_ITERATIONS = 5, /* max_iterations reached (status NO_CONVERGENCE) */
     RSSR_STOP_LINEAR = 6,       /* method LINEAR: the linear solution is the result */
-    RSSR_STOP_NO_DECREASE = 7   /* no step along the solver's path lowered the cost: the
+    RSSR_STOP_NO_DECREASE = 7   /* no step along the solver's path lowered the cost, or the
+                                   steps stopped shrinking below the cost's rounding: the
                                    iterate is a minimum to rounding */
 } rssr_stop_reason;
 

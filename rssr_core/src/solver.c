@@ -14,6 +14,9 @@
  * acceptance of a step (the moment form's cost loses digits to cancellation, its gradient
  * does not); stopping uses the predicted decrease, which comes from the gradient. */
 #define MAX_STEP_ATTEMPTS 40
+/* Accepted steps in a row whose decrease the cost cannot verify and which did not halve the
+ * previous step: they are rounding, not convergence (see rssr_least_squares). */
+#define MAX_UNVERIFIED_STALLS 2
 
 /* delta solving (J^T J + lambda diag(J^T J)) delta = -J^T r, by Cholesky, or by the
  * pseudo-inverse when the matrix is not numerically positive definite. */
@@ -64,6 +67,8 @@ rssr_status rssr_least_squares(rssr_objective objective, const void *context,
     if (status != RSSR_OK) return status;
     const int damped = options->solver == RSSR_SOLVER_LM;
     double lambda = damped ? LM_LAMBDA_START : 0.0;
+    double previous_step = INFINITY;
+    int stalls = 0;
     while (iteration->stop == RSSR_STOP_NONE) {
         if (current.cost <= exact_cost) {
             iteration->stop = RSSR_STOP_EXACT;
@@ -124,12 +129,22 @@ rssr_status rssr_least_squares(rssr_objective objective, const void *context,
                 fraction *= 0.5;
             }
         }
-        if (!accepted) {
-            /* No step along the solver's path lowers the cost: the current point is a minimum
-             * to the precision of the objective. */
+        /* Where the moment form's cost cannot verify a decrease, its gradient is at its
+         * rounding too, and the steps wander at that level instead of shrinking: with the
+         * tolerances at zero and step_tolerance 1e-13 they never went below it on one libm's
+         * sines (another's converged in 7 iterations) and the estimate ran into
+         * max_iterations. */
+        if (accepted && predicted <= current.cost_noise && !(step_norm <= 0.5 * previous_step))
+            ++stalls;
+        else
+            stalls = 0;
+        if (!accepted || stalls >= MAX_UNVERIFIED_STALLS) {
+            /* No step along the solver's path lowers the cost (to the precision of the cost):
+             * the current point is a minimum to the precision of the objective. */
             iteration->stop = RSSR_STOP_NO_DECREASE;
             break;
         }
+        previous_step = step_norm;
         if (damped) {
             const double ratio = (current.cost - trial.cost) / predicted;
             if (ratio > 0.75) lambda = fmax(LM_LAMBDA_MIN, lambda / 10.0);

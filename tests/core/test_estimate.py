@@ -166,6 +166,32 @@ def test_moments_stream_merge_and_match_the_raw_samples() -> None:
     assert whole.count == read1.size
 
 
+@pytest.mark.parametrize("solver", ["lm", "gn"])
+def test_unreachable_tolerances_end_at_the_objectives_precision(solver: str) -> None:
+    # Regression: with the tolerances at zero and a step tolerance below what the moments'
+    # rounding allows, the moment form's steps wandered at its noise floor instead of
+    # shrinking and every estimate from moments ran into max_iterations (NoConvergenceError);
+    # with step_tolerance 1e-13 this happened on one libm's sines and not on another's.
+    rng = np.random.default_rng(1)
+    theta1, theta2 = sweep(PROTOTYPE, POSE1, 3000, rng)
+    read1, read2 = quantize(theta1, 8000, 0.3), quantize(theta2, 8000, 1.1)
+    moments = rc.MomentAccumulator(PROTOTYPE)
+    moments.add(read1, read2)
+    unreachable = {"cost_tolerance": 0.0, "gradient_tolerance": 0.0, "step_tolerance": 1e-16,
+                   "solver": solver}
+    for method in ("algebraic", "taubin", "sampson"):
+        raw = rc.estimate(PROTOTYPE, read1, read2, guess=POSE1, method=method, **unreachable)
+        tight = rc.estimate(PROTOTYPE, read1, read2, guess=POSE1, method=method, solver=solver,
+                            cost_tolerance=0.0, gradient_tolerance=0.0, step_tolerance=1e-11)
+        assert raw.iterations < 50, (method, raw.stop_reason)
+        assert np.abs(raw.pose.matrix - tight.pose.matrix).max() < 1e-10, method
+        if method == "sampson":
+            continue
+        streamed = moments.estimate(guess=POSE1, method=method, **unreachable)
+        assert streamed.stop_reason in ("step", "no-decrease"), (method, streamed.stop_reason)
+        assert np.abs(streamed.pose.matrix - tight.pose.matrix).max() < 1e-10, method
+
+
 def test_repeatability_of_section_3_3() -> None:
     rng = np.random.default_rng(2)
     theta1, theta2 = sweep(PROTOTYPE, POSE1, 2000, rng)

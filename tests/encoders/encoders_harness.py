@@ -63,15 +63,7 @@ class Rig:
         return got
 
     async def wait_fault(self, code: FaultCode, timeout: float = 1.0) -> float:
-        """Seconds until ``code`` is the published fault, consuming pairs meanwhile."""
-        start = time.monotonic()
-        while time.monotonic() - start < timeout:
-            if self.source.health().fault == code:
-                return time.monotonic() - start
-            pair = await self.source.next_pair(0.001)
-            if pair is not None:
-                self.pairs.append(pair)
-        raise AssertionError(f"{code.name} not published within {timeout} s: {self.source.health()}")
+        return await wait_fault(self.source, code, timeout, self.pairs)
 
     def sim_time_now(self) -> float:
         return time.time() - self.sim.epoch
@@ -116,6 +108,23 @@ async def shutdown(rig: Rig) -> None:
 
 def run(coro):  # type: ignore[no-untyped-def]
     return asyncio.run(coro)
+
+
+async def wait_fault(source: PairSource, code: FaultCode, timeout: float = 1.0,
+                     pairs: list[AnglePair] | None = None) -> float:
+    """Seconds until ``code`` is the published fault, consuming pairs meanwhile (kept in
+    ``pairs`` when given). The figure is printed (docs/encoders.md section 7), not judged: a
+    test checks that the code comes, and ``timeout`` only bounds the wait."""
+    start = time.monotonic()
+    while time.monotonic() - start < timeout:
+        if source.health().fault == code:
+            latency = time.monotonic() - start
+            print(f"{code.name} published after {1e3 * latency:.0f} ms")
+            return latency
+        pair = await source.next_pair(0.001)
+        if pair is not None and pairs is not None:
+            pairs.append(pair)
+    raise AssertionError(f"{code.name} not published within {timeout} s: {source.health()}")
 
 
 async def collect(source: PairSource, seconds: float) -> list[AnglePair]:

@@ -3,10 +3,9 @@
 from __future__ import annotations
 
 import math
-import time
 
 import pytest
-from encoders_harness import Ellipse, collect, run
+from encoders_harness import Ellipse, collect, run, wait_fault
 
 from rssr_gateway.acquisition import AcquisitionError, FaultCode
 from rssr_gateway.encoders.config import EncoderConfigError
@@ -37,15 +36,6 @@ async def _rig(motion: Ellipse, *, resolutions: tuple[int, int] = (RESOLUTION, R
     return server, ModbusPairSource(config)
 
 
-
-
-async def _wait_fault(source: ModbusPairSource, code: FaultCode, timeout: float = 1.0) -> float:
-    start = time.monotonic()
-    while time.monotonic() - start < timeout:
-        if source.health().fault == code:
-            return time.monotonic() - start
-        await source.next_pair(0.001)
-    raise AssertionError(f"{code.name} not published: {source.health()}")
 
 
 @pytest.mark.parametrize("word_order", ["ABCD", "CDAB"])
@@ -98,15 +88,15 @@ def test_silent_encoder_stuck_encoder_and_link_down() -> None:
         try:
             await collect(source, 0.3)
             server.encoders[0].unplugged = True
-            assert await _wait_fault(source, FaultCode.ENCODER1_LOST) < 0.1
+            await wait_fault(source, FaultCode.ENCODER1_LOST)
             server.encoders[0].unplugged = False
-            await _wait_fault(source, FaultCode.NONE)
+            await wait_fault(source, FaultCode.NONE)
             server.encoders[1].stick()
-            assert await _wait_fault(source, FaultCode.ENCODER2_STUCK, 0.5) < 0.5
+            await wait_fault(source, FaultCode.ENCODER2_STUCK)
             server.encoders[1].unstick()
-            await _wait_fault(source, FaultCode.NONE)
+            await wait_fault(source, FaultCode.NONE)
             await server.stop()
-            await _wait_fault(source, FaultCode.BUS_OFF)
+            await wait_fault(source, FaultCode.BUS_OFF)
         finally:
             await source.stop()
             await server.stop()

@@ -333,9 +333,13 @@ static unsigned sign_marks(const double gt[2]) {
     return marks;
 }
 
+static int marked_sign(uint8_t marks, unsigned positive, unsigned negative) {
+    return (marks & positive) ? 1 : (marks & negative) ? -1 : 0;
+}
+
 static branch_signs marked_signs(uint8_t marks) {
-    const branch_signs signs = {(marks & MARK_S1_POSITIVE) ? 1 : (marks & MARK_S1_NEGATIVE) ? -1 : 0,
-                                (marks & MARK_S2_POSITIVE) ? 1 : (marks & MARK_S2_NEGATIVE) ? -1 : 0};
+    const branch_signs signs = {marked_sign(marks, MARK_S1_POSITIVE, MARK_S1_NEGATIVE),
+                                marked_sign(marks, MARK_S2_POSITIVE, MARK_S2_NEGATIVE)};
     return signs;
 }
 
@@ -363,7 +367,8 @@ static size_t mark_outliers(const rssr_raw_objective *o, const rssr_transform *p
         rssr_closure_eval(o->geometry, pose, 1, o->theta1 + k, o->theta2 + k, f, gt, NULL);
         const double hn = sqrt(gt[0] * gt[0] + gt[1] * gt[1]);
         const unsigned out = !(hn > 0.0 && fabs(f[0]) <= threshold * hn);
-        rejected[k] = (uint8_t)((rejected[k] & MARK_FINAL) | (out ? MARK_RESIDUAL : sign_marks(gt)));
+        const unsigned marks = out ? MARK_RESIDUAL : sign_marks(gt);
+        rejected[k] = (uint8_t)((rejected[k] & MARK_FINAL) | marks);
     }
     /* strays among the residual inliers, by a window of three consecutive ones */
     size_t strays = 0, window[3] = {0, 0, 0}, filled = 0;

@@ -1,7 +1,8 @@
 """Settings and shared fixtures for the whole suite. The property-based tests explore new random examples when run
 by hand and replay one fixed set in CI (`--hypothesis-profile=ci`, passed by
 tests/stages/90-pytest.sh), so that a CI verdict depends on the code alone; what a local run
-finds becomes an @example in its test."""
+finds becomes an @example in its test. CI also drops hypothesis's per-example deadline: a test
+checks behaviour, not wall time, and a loaded CI host is slow without being wrong."""
 
 from __future__ import annotations
 
@@ -15,7 +16,7 @@ from pathlib import Path
 import pytest
 from hypothesis import settings
 
-settings.register_profile("ci", derandomize=True)
+settings.register_profile("ci", derandomize=True, deadline=None)
 
 
 @pytest.fixture

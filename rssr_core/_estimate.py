@@ -359,7 +359,9 @@ def estimate(geometry: Geometry, theta1: Any, theta2: Any, guess: Pose | None = 
                        branch_gap_limit, gradient_tolerance)
     report = ffi.new("rssr_estimate_report *")
     mask = np.zeros(n, dtype=np.uint8)
-    workspace = np.empty(4 * n)  # the angles' cosines and sines, computed once
+    size = ffi.new("size_t *")
+    check(lib.rssr_estimate_workspace_size(n, size), "estimate")
+    workspace = np.empty(int(size[0]))  # the angles' cosines and sines, computed once
     status = lib.rssr_estimate_solve(geometry.to_c(), n, c_doubles(first), c_doubles(second),
                                      options, c_out(workspace) if n else ffi.NULL,
                                      workspace.size, c_out(mask, "uint8_t[]") if n else ffi.NULL,

@@ -68,6 +68,28 @@ static inline void twist_gradient(double p0, double p1, double p2, double v0, do
     out[5] = -2.0 * (p0 * v1 - p1 * v0);
 }
 
+/* Working bits of rejected[] during a round of marking outliers; the caller sees only 0 and 1.
+ * The branch signs are kept there from the residual pass, so the closure is evaluated once per
+ * sample. */
+#define MARK_FINAL 1u
+#define MARK_RESIDUAL 2u
+#define MARK_STRAY 4u
+#define MARK_S1_POSITIVE 8u
+#define MARK_S1_NEGATIVE 16u
+#define MARK_S2_POSITIVE 32u
+#define MARK_S2_NEGATIVE 64u
+
+/* The branch a sample lies on, per joint, as marks: the sign of df/dtheta1 and of df/dtheta2
+ * where it exceeds 5 % of |grad_theta f|, else none (rssr_raw_evaluate's branch counts and the
+ * strays of mark_outliers). */
+static unsigned sign_marks(const double gt[2]) {
+    const double margin = 0.0025 * (gt[0] * gt[0] + gt[1] * gt[1]);
+    unsigned marks = 0;
+    if (gt[0] * gt[0] > margin) marks |= gt[0] > 0.0 ? MARK_S1_POSITIVE : MARK_S1_NEGATIVE;
+    if (gt[1] * gt[1] > margin) marks |= gt[1] > 0.0 ? MARK_S2_POSITIVE : MARK_S2_NEGATIVE;
+    return marks;
+}
+
 /* Samples per block of rssr_raw_evaluate's two loops. */
 #define RAW_BLOCK 64
 
@@ -202,9 +224,12 @@ rssr_status rssr_raw_evaluate(const void *context, const rssr_transform *pose,
             if (b.gap2[k] < worst_gap2) worst_gap2 = b.gap2[k];
             sum_f2 += f * f;
             ++used;
-            const double margin = 0.0025 * h_squared; /* (5 % of |h|)^2 */
-            if (h1 * h1 > margin) ++branch_counts[h1 > 0.0 ? 0 : 1];
-            if (h2 * h2 > margin) ++branch_counts[h2 > 0.0 ? 2 : 3];
+            const double h[2] = {h1, h2};
+            const unsigned marks = sign_marks(h);
+            branch_counts[0] += (marks & MARK_S1_POSITIVE) != 0;
+            branch_counts[1] += (marks & MARK_S1_NEGATIVE) != 0;
+            branch_counts[2] += (marks & MARK_S2_POSITIVE) != 0;
+            branch_counts[3] += (marks & MARK_S2_NEGATIVE) != 0;
             double gp[6];
             twist_gradient(p0, p1, o2, m0, m1, m2, gp);
             if (sampson) {
@@ -265,13 +290,10 @@ rssr_status rssr_raw_evaluate(const void *context, const rssr_transform *pose,
     return RSSR_OK;
 }
 
-/* The largest length of the geometry, for dimensionless steps and exact-cost thresholds. */
-static double characteristic_length(const rssr_geometry *g) { return g->l1 + g->l2 + g->l3; }
-
 /* The cost at which residuals count as rounding: 1e-13 rad per sample (SAMPSON, TAUBIN) or
  * 1e-13 L^2 per sample (ALGEBRAIC). */
 static double exact_cost(const rssr_geometry *g, rssr_method method, double n) {
-    const double length = characteristic_length(g);
+    const double length = rssr_characteristic_length(g);
     const double per_sample = method == RSSR_METHOD_ALGEBRAIC ? 1e-13 * length * length : 1e-13;
     return n * per_sample * per_sample;
 }
@@ -309,29 +331,10 @@ static double robust_scale(const rssr_raw_objective *o, const rssr_transform *po
     return *worst;
 }
 
-/* The branch a sample lies on, per joint: the sign of df/dtheta1 and of df/dtheta2 where it
- * exceeds 5 % of |grad_theta f| (as rssr_raw_evaluate counts them), else 0. */
+/* The branch a sample lies on, per joint (sign_marks decoded): +1, -1 or 0. */
 typedef struct branch_signs {
     int s1, s2;
 } branch_signs;
-
-/* Working bits of rejected[] during a round of marking; the caller sees only 0 and 1. The
- * signs are kept there from the residual pass, so the closure is evaluated once per sample. */
-#define MARK_FINAL 1u
-#define MARK_RESIDUAL 2u
-#define MARK_STRAY 4u
-#define MARK_S1_POSITIVE 8u
-#define MARK_S1_NEGATIVE 16u
-#define MARK_S2_POSITIVE 32u
-#define MARK_S2_NEGATIVE 64u
-
-static unsigned sign_marks(const double gt[2]) {
-    const double margin = 0.0025 * (gt[0] * gt[0] + gt[1] * gt[1]);
-    unsigned marks = 0;
-    if (gt[0] * gt[0] > margin) marks |= gt[0] > 0.0 ? MARK_S1_POSITIVE : MARK_S1_NEGATIVE;
-    if (gt[1] * gt[1] > margin) marks |= gt[1] > 0.0 ? MARK_S2_POSITIVE : MARK_S2_NEGATIVE;
-    return marks;
-}
 
 static int marked_sign(uint8_t marks, unsigned positive, unsigned negative) {
     return (marks & positive) ? 1 : (marks & negative) ? -1 : 0;
@@ -453,7 +456,7 @@ static int mirror_wins(const rssr_geometry *g, const rssr_estimate_options *opti
         if (rssr_pose_error_body(pose, &options->guess, to_pose) != RSSR_OK ||
             rssr_pose_error_body(mirror, &options->guess, to_mirror) != RSSR_OK)
             return 0;
-        const double length = characteristic_length(g);
+        const double length = rssr_characteristic_length(g);
         double a = 0.0, b = 0.0;
         for (int i = 0; i < 6; ++i) {
             const double scale = i < 3 ? 1.0 / length : 1.0;
@@ -531,7 +534,7 @@ static rssr_status finish_report(const rssr_geometry *g, const rssr_estimate_opt
     const double sigma = options->sigma_theta > report->sigma_theta_residual
                              ? options->sigma_theta
                              : report->sigma_theta_residual;
-    rssr_uncertainty_from_normal(normal, covariance_method, sigma, characteristic_length(g),
+    rssr_uncertainty_from_normal(normal, covariance_method, sigma, rssr_characteristic_length(g),
                                  options, &report->uncertainty);
     return RSSR_OK;
 }
@@ -566,17 +569,27 @@ typedef struct rssr_fit_stages {
     rssr_raw_objective *raw;
 } rssr_fit_stages;
 
-static rssr_status fit_stages(const rssr_fit_stages *stages, rssr_transform *pose,
-                              rssr_normal *normal, rssr_iteration *iteration) {
-    const rssr_estimate_options *options = stages->options;
+/* The moment stage: the start brought to the moment objective's minimum, polished to
+ * rounding after a stop at the cost or gradient tolerance. */
+static rssr_status moment_stage(const rssr_fit_stages *stages, rssr_transform *pose,
+                                rssr_normal *normal, rssr_iteration *iteration) {
     const rssr_moment_objective *lifted = stages->lifted;
-    rssr_status fit = rssr_least_squares(
-        rssr_moment_evaluate, lifted, options, stages->length,
+    const rssr_status fit = rssr_least_squares(
+        rssr_moment_evaluate, lifted, stages->options, stages->length,
         exact_cost(&lifted->geometry, lifted->method, lifted->count), pose, normal, iteration);
     if (fit == RSSR_OK &&
         (iteration->stop == RSSR_STOP_COST || iteration->stop == RSSR_STOP_GRADIENT))
-        iteration->iterations += rssr_least_squares_polish(rssr_moment_evaluate, lifted, options,
-                                                           stages->length, pose, normal);
+        iteration->iterations += rssr_least_squares_polish(
+            rssr_moment_evaluate, lifted, stages->options, stages->length, pose, normal);
+    return fit;
+}
+
+/* The raw stage after the moment stage (fit its status): the method's own minimum over the
+ * samples; nothing to do for TAUBIN or without samples. */
+static rssr_status raw_stage(const rssr_fit_stages *stages, rssr_status fit,
+                             rssr_transform *pose, rssr_normal *normal,
+                             rssr_iteration *iteration) {
+    const rssr_estimate_options *options = stages->options;
     if (options->method == RSSR_METHOD_TAUBIN || !stages->raw) return fit;
     if (fit != RSSR_OK && fit != RSSR_ERR_NO_CONVERGENCE) return fit;
     const int moment_iterations = iteration->iterations;
@@ -587,6 +600,12 @@ static rssr_status fit_stages(const rssr_fit_stages *stages, rssr_transform *pos
                              iteration);
     iteration->iterations += moment_iterations;
     return fit;
+}
+
+static rssr_status fit_stages(const rssr_fit_stages *stages, rssr_transform *pose,
+                              rssr_normal *normal, rssr_iteration *iteration) {
+    const rssr_status fit = moment_stage(stages, pose, normal, iteration);
+    return raw_stage(stages, fit, pose, normal, iteration);
 }
 
 /* Above this ratio to the lifted bound (rssr_lifted_above_bound) a fit gets a second opinion;
@@ -626,24 +645,14 @@ static rssr_status second_opinion(const rssr_fit_stages *stages, const double su
     choose_candidate(g, stages->options, &other);
     rssr_normal other_normal;
     rssr_iteration other_iteration;
-    rssr_status other_fit = rssr_least_squares(rssr_moment_evaluate, lifted, stages->options,
-                                               stages->length,
-                                               exact_cost(g, lifted->method, lifted->count),
-                                               &other, &other_normal, &other_iteration);
+    rssr_status other_fit = moment_stage(stages, &other, &other_normal, &other_iteration);
     rssr_normal other_algebraic;
     if ((other_fit != RSSR_OK && other_fit != RSSR_ERR_NO_CONVERGENCE) ||
         rssr_moment_evaluate(&algebraic, &other, &other_algebraic) != RSSR_OK ||
         !(other_algebraic.cost * gain < at_pose.cost))
         return fit;
-    if (stages->raw && stages->options->method != RSSR_METHOD_TAUBIN) {
-        const int moment_iterations = other_iteration.iterations;
-        other_fit = rssr_least_squares(
-            rssr_raw_evaluate, stages->raw, stages->options, stages->length,
-            exact_cost(g, stages->raw->method, (double)stages->raw->n), &other, &other_normal,
-            &other_iteration);
-        other_iteration.iterations += moment_iterations;
-        if (other_fit != RSSR_OK && other_fit != RSSR_ERR_NO_CONVERGENCE) return fit;
-    }
+    other_fit = raw_stage(stages, other_fit, &other, &other_normal, &other_iteration);
+    if (other_fit != RSSR_OK && other_fit != RSSR_ERR_NO_CONVERGENCE) return fit;
     iteration->iterations += other_iteration.iterations;
     if (!(other_normal.cost * gain < normal->cost)) return fit;
     iteration->stop = other_iteration.stop;
@@ -747,7 +756,7 @@ rssr_status rssr_estimate_solve(const rssr_geometry *geometry, size_t n, const d
         if (status != RSSR_OK) return status;
         choose_candidate(geometry, options, &pose);
     }
-    const double length = characteristic_length(geometry);
+    const double length = rssr_characteristic_length(geometry);
     rssr_iteration iteration = {0, RSSR_STOP_LINEAR};
     rssr_normal normal;
     rssr_raw_objective raw = {geometry, n, theta1, theta2, NULL, RSSR_METHOD_SAMPSON, trig};
@@ -882,7 +891,7 @@ rssr_status rssr_moments_estimate(const rssr_moments *moments,
     rssr_normal normal;
     rssr_status fit = RSSR_OK;
     if (options->method != RSSR_METHOD_LINEAR) {
-        const rssr_fit_stages stages = {options, characteristic_length(geometry), &lifted, NULL};
+        const rssr_fit_stages stages = {options, rssr_characteristic_length(geometry), &lifted, NULL};
         fit = fit_stages(&stages, &pose, &normal, &iteration);
         if (fit == RSSR_OK || fit == RSSR_ERR_NO_CONVERGENCE)
             fit = second_opinion(&stages, sums, guess_free, SECOND_OPINION_RATIO, fit, &pose,

@@ -33,6 +33,12 @@ void rssr_lifted_moments(const rssr_geometry *g, const double harmonics[25], dou
 void rssr_lifted_params(const rssr_geometry *g, const rssr_transform *pose,
                         double u[RSSR_LIFTED], double du[RSSR_LIFTED * 6]);
 
+/* The linkage's length scale l1 + l2 + l3 (m): translations are measured in it against
+ * rotations (dimensionless steps, rank and condition), and exact-cost thresholds scale by it. */
+static inline double rssr_characteristic_length(const rssr_geometry *g) {
+    return g->l1 + g->l2 + g->l3;
+}
+
 /* The harmonic basis values of an angle. */
 static inline void rssr_harmonic_basis(double c, double s, double basis[RSSR_HARMONICS]) {
     basis[0] = 1.0;
@@ -124,9 +130,9 @@ double rssr_mirror_side(const rssr_geometry *g, const rssr_transform *pose);
 
 /* The guess-free start: the smallest eigenvector of the moment matrix, completed to the best
  * pose and its mirror; with min_span > 1 (at most 3) the span of that many smallest
- * eigenvectors is searched even when the data single one out (the second opinion of
- * rssr_global_retry). RSSR_ERR_INSUFFICIENT_DATA (problem set) when the data leave more than
- * one lifted direction undetermined. */
+ * eigenvectors is searched even when the data single one out (estimate.c's second opinion).
+ * RSSR_ERR_INSUFFICIENT_DATA (problem set) when the data leave more than one lifted direction
+ * undetermined. */
 rssr_status rssr_linear_start(const rssr_geometry *g, const double harmonics[25], int min_span,
                               rssr_transform *pose, rssr_data_problem *problem);
 

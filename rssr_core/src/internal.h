@@ -34,10 +34,10 @@ static inline double rssr_wrap_angle(double angle) {
     return wrapped <= -RSSR_PI ? wrapped + RSSR_TWO_PI : wrapped;
 }
 
-/* Element (i, j) of the rotation and the translation of a transform. */
 /* The next 64 random bits of a generator (xoshiro256**, sensor.c). */
 uint64_t rssr_rng_next(rssr_rng *rng);
 
+/* Element (i, j) of the rotation and the translation of a transform. */
 static inline double rssr_r(const rssr_transform *t, int i, int j) { return t->m[4 * i + j]; }
 static inline double rssr_t(const rssr_transform *t, int i) { return t->m[4 * i + 3]; }
 

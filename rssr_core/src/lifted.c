@@ -350,7 +350,7 @@ rssr_status rssr_linear_start(const rssr_geometry *g, const double harmonics[25]
     objective.method = RSSR_METHOD_ALGEBRAIC;
     rssr_estimate_options options;
     rssr_estimate_options_default(&options);
-    const double length = g->l1 + g->l2 + g->l3;
+    const double length = rssr_characteristic_length(g);
     double best = INFINITY;
     if (completed) {
         /* The smallest eigenvector, refined: its minimum is the global one when its cost is

@@ -114,7 +114,7 @@ rssr_status rssr_uncertainty_eval(const rssr_geometry *geometry, const rssr_tran
     status = rssr_raw_evaluate(&raw, pose, &normal);
     if (status != RSSR_OK) return status;
     rssr_uncertainty_from_normal(&normal, method, sigma_theta,
-                                 geometry->l1 + geometry->l2 + geometry->l3, options, uncertainty);
+                                 rssr_characteristic_length(geometry), options, uncertainty);
     return uncertainty->singularity != RSSR_SINGULARITY_NONE ? RSSR_ERR_SINGULAR : RSSR_OK;
 }
 
@@ -209,7 +209,7 @@ rssr_status rssr_uncertainty_predict(const rssr_geometry *geometry, const rssr_t
     }
     if (total.used < 9) return RSSR_ERR_INSUFFICIENT_DATA;
     rssr_uncertainty_from_normal(&total, method, sigma_theta,
-                                 geometry->l1 + geometry->l2 + geometry->l3, options, uncertainty);
+                                 rssr_characteristic_length(geometry), options, uncertainty);
     return uncertainty->singularity != RSSR_SINGULARITY_NONE ? RSSR_ERR_SINGULAR : RSSR_OK;
 }
 

@@ -346,16 +346,11 @@ class Gateway:
         outcome = Outcome(ResultCode.ESTIMATION_FAILED, reason,
                           diagnostics={"error": type(exc).__name__})
         if record_id and not record.finished:
-            try:
-                await self._flush(record)
-            except Exception:  # the flush may be what failed: the result is still worth storing
-                log.exception("the samples of the failed request could not be stored",
-                              extra={"fields": {"record": record_id, "lost": len(record.pending)}})
-            try:
-                stored = await self._store_result(record, outcome, record.acquired, "failed",
-                                                  outcome.reason)
+            try:  # the samples not yet flushed go into the result's transaction
+                stored = await self._store_result(record, outcome, "failed", outcome.reason)
             except Exception:  # the store is what failed: the registers still end the request
-                log.exception("the failed request could not be stored")
+                log.exception("the failed request could not be stored", extra={"fields": {
+                    "record": record_id, "samples_lost": len(record.pending)}})
                 stored = False
             if not stored:
                 outcome = Outcome(ResultCode.STORE_FAILED, "result not stored")
@@ -405,7 +400,7 @@ class Gateway:
         record.id = record_id
         if refusal is not None or prior is None:
             outcome = refusal or Outcome(ResultCode.ESTIMATION_FAILED, "no prior")
-            if await self._store_result(record, outcome, 0, "failed", outcome.reason):
+            if await self._store_result(record, outcome, "failed", outcome.reason):
                 self._finish_publish(fields, record_id, outcome)
             return
         if mode == Mode.SINGLE:
@@ -436,10 +431,11 @@ class Gateway:
         self._store_fault = True
         log.error("record store failed", extra={"fields": {"error": str(exc)}})
 
-    async def _store_result(self, record: _RecordOfRequest, outcome: Outcome, n_samples: int,
+    async def _store_result(self, record: _RecordOfRequest, outcome: Outcome,
                             final_state: str | None, end_reason: str) -> bool:
-        """Commit a result with the record's samples not yet flushed and the final state, in one
-        transaction; False if the store failed (then nothing is published)."""
+        """Commit a result over every sample the request acquired, with those not yet flushed
+        and the final state, in one transaction; False if the store failed (then nothing is
+        published)."""
         diagnostics = dict(outcome.diagnostics)
         diagnostics.update({"reason": outcome.reason, "coverage": outcome.coverage,
                             "n_used": outcome.n_used, "n_rejected": outcome.n_rejected,
@@ -453,7 +449,8 @@ class Gateway:
         try:
             await asyncio.to_thread(
                 self.store.add_result, record.id, int(outcome.code), outcome.code.name,
-                n_samples, outcome.pose if outcome.code == ResultCode.OK else None, diagnostics,
+                record.acquired, outcome.pose if outcome.code == ResultCode.OK else None,
+                diagnostics,
                 samples_first_index=record.flushed, samples=list(record.pending),
                 final_state=final_state, end_reason=end_reason, source_health=health_json)
         except StoreError as exc:
@@ -529,7 +526,7 @@ class Gateway:
                 self._store_failed(exc)
                 return
             record.finished = True
-        elif not await self._store_result(record, outcome, record.acquired, "aborted", reason):
+        elif not await self._store_result(record, outcome, "aborted", reason):
             return
         if not superseded:
             self._finish_publish(fields, record.id, outcome)
@@ -612,7 +609,7 @@ class Gateway:
         outcome.diagnostics["outside_admissible"] = meter.outside
         outcome.diagnostics["fault_episodes"] = faults.episodes
         state = "done" if outcome.code == ResultCode.OK else "failed"
-        if await self._store_result(record, outcome, len(theta1), state, end_reason):
+        if await self._store_result(record, outcome, state, end_reason):
             self._finish_publish(fields, record_id, outcome, acquired=len(theta1))
             if theta1:
                 self.publish_latencies.append(time.monotonic() - last_sample_at)
@@ -644,8 +641,7 @@ class Gateway:
                     self._source_fault = fault
                     outcome = Outcome(ResultCode(int(fault)), f"acquisition fault {fault.name}",
                                       coverage=meter.fraction)
-                    if await self._store_result(record, outcome, record.flushed, "failed",
-                                                outcome.reason):
+                    if await self._store_result(record, outcome, "failed", outcome.reason):
                         self._finish_publish(fields, record_id, outcome)
                     return
                 if pair is not None:
@@ -662,7 +658,7 @@ class Gateway:
                 last_sample_at = time.monotonic()
                 outcome = await self._guarded(asyncio.to_thread(estimator.estimate,
                                                                 meter.fraction), meter.fraction)
-                if await self._store_result(record, outcome, record.flushed, None, "refresh"):
+                if await self._store_result(record, outcome, None, "refresh"):
                     streamed_ok = streamed_ok or outcome.code == ResultCode.OK
                     self._finish_publish(fields, record_id, outcome, continuing=True,
                                          acquired=record.flushed)

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from gwtest import LoopThread, command_words, decode_status, mbpoll, mbpoll_values
+from gwtest import LoopThread, command_words, decode_status, done, mbpoll, mbpoll_values
 from pymodbus.client import ModbusTcpClient
 
 from rssr_gateway import config as cfg
@@ -89,8 +89,7 @@ class Cell:
             time.sleep(0.02)
 
     def wait_result(self, request: int, timeout: float = 30.0) -> dict[str, Any]:
-        return self.wait(lambda s: s["ST_REQUEST_ECHO"] == request
-                         and s["ST_STATUS"] & (StatusBit.DONE | StatusBit.ERROR), timeout)
+        return self.wait(done(request), timeout)
 
 
 @pytest.fixture

@@ -46,6 +46,13 @@ static double predicted_decrease(const rssr_normal *normal, const double delta[6
     return -(2.0 * linear + quadratic);
 }
 
+/* The size of a body-frame step, translations in units of length (dimensionless). */
+static double step_size(const double delta[6], double length) {
+    return sqrt((delta[0] * delta[0] + delta[1] * delta[1] + delta[2] * delta[2]) /
+                    (length * length) +
+                delta[3] * delta[3] + delta[4] * delta[4] + delta[5] * delta[5]);
+}
+
 /* The largest cosine between the residual vector and a Jacobian column. */
 static double gradient_cosine(const rssr_normal *normal) {
     double worst = 0.0;
@@ -87,10 +94,7 @@ rssr_status rssr_least_squares(rssr_objective objective, const void *context,
         predicted = predicted_decrease(&current, delta);
         /* A step below the tolerances is taken without another evaluation: near the minimum
          * Gauss-Newton steps are reliable, and the evaluation is what costs O(n). */
-        const double step_norm = sqrt((delta[0] * delta[0] + delta[1] * delta[1] +
-                                       delta[2] * delta[2]) / (length * length) +
-                                      delta[3] * delta[3] + delta[4] * delta[4] +
-                                      delta[5] * delta[5]);
+        const double step_norm = step_size(delta, length);
         rssr_stop_reason small = RSSR_STOP_NONE;
         if (step_norm <= options->step_tolerance) small = RSSR_STOP_STEP;
         else if (predicted <= options->cost_tolerance * current.cost)
@@ -173,10 +177,7 @@ int rssr_least_squares_polish(rssr_objective objective, const void *context,
     for (; k < POLISH_STEPS; ++k) {
         double delta[6];
         damped_step(normal, 0.0, delta);
-        const double step_norm = sqrt((delta[0] * delta[0] + delta[1] * delta[1] +
-                                       delta[2] * delta[2]) / (length * length) +
-                                      delta[3] * delta[3] + delta[4] * delta[4] +
-                                      delta[5] * delta[5]);
+        const double step_norm = step_size(delta, length);
         /* Steps that stop shrinking are rounding, not convergence. */
         if (!(step_norm <= 0.5 * previous) || !(predicted_decrease(normal, delta) > 0.0)) break;
         rssr_transform step, moved;
